@@ -1,0 +1,33 @@
+# MotionNet: `make demo` and `make test` work on a fresh machine (they run `make setup` first).
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: setup demo test lint bench clean
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml requirements.lock
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) tools/pinned_requirements.py > $(VENV)/requirements.txt
+	$(PY) -m pip install --quiet -r $(VENV)/requirements.txt -c requirements.lock
+	$(PY) tools/pinned_requirements.py models > $(VENV)/models.txt
+	$(PY) -m pip install --quiet --no-deps -r $(VENV)/models.txt
+	touch $(STAMP)
+
+demo: setup
+	$(PY) -m physics.demo
+
+lint: setup
+	$(PY) -m ruff check .
+
+test: setup lint
+	$(PY) -m pytest -q
+
+bench: setup
+	for b in bench/*.py; do echo "# $$b"; $(PY) $$b || exit 1; done
+
+clean:
+	rm -rf $(VENV) dist

@@ -1,0 +1,67 @@
+"""Physics speed: plain mj_step against the fully controlled step, in the same run.
+
+Prints `name: value` lines. The controlled step runs PD tracking, COM balance with the root
+torque given to the stance legs, gravity compensation of both arms and the head, and one
+virtual-force effector (the right hand) at every 1200 Hz step. Blocks of raw and controlled
+steps alternate and the medians are compared, because these machines are shared and noisy.
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from physics.control import Controller, ControlTargets, EffectorTarget  # noqa: E402
+from physics.simulation import Simulation  # noqa: E402
+
+BLOCK = 1200  # steps per timed block (1 s of simulated time)
+BLOCKS = 7
+
+
+def controlled_simulation() -> Simulation:
+    sim = Simulation.default()
+    hand = sim.body_position("right_hand")
+    targets = ControlTargets(
+        gravity_compensation={"left_upper_arm", "right_upper_arm", "left_forearm",
+                              "right_forearm", "head"},
+        effectors={"reach": EffectorTarget("right_hand", tuple(hand), base="torso",
+                                           kp=100.0, kd=10.0)},
+    )
+    sim.controller = Controller(sim, targets)
+    sim.run(0.5)
+    return sim
+
+
+def main() -> None:
+    sim = controlled_simulation()
+    raw_model, raw_data = sim.model, mujoco.MjData(sim.model)
+    mujoco.mj_setState(raw_model, raw_data, sim.snapshot().state,
+                       mujoco.mjtState.mjSTATE_INTEGRATION)
+    raw_data.qfrc_applied[:] = sim.data.qfrc_applied  # same contact state, no controller
+    raw_times, controlled_times = [], []
+    for _ in range(BLOCKS):
+        start = time.perf_counter()
+        for _ in range(BLOCK):
+            mujoco.mj_step(raw_model, raw_data)
+        raw_times.append((time.perf_counter() - start) / BLOCK)
+        start = time.perf_counter()
+        for _ in range(BLOCK // sim.substeps):
+            sim.tick()
+        controlled_times.append((time.perf_counter() - start) / BLOCK)
+    raw = statistics.median(raw_times)
+    controlled = statistics.median(controlled_times)
+    print(f"raw_step_us: {raw * 1e6:.2f}")
+    print(f"controlled_step_us: {controlled * 1e6:.2f}")
+    print(f"overhead_ratio: {controlled / raw:.3f}")
+    print(f"realtime_factor: {sim.timestep / controlled:.2f}")
+    print(f"fallen: {sim.has_fallen()}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Hand-configuration learning from depth images; pure Python, numpy, OpenCV, MuJoCo."""

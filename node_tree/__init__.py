@@ -1,0 +1,1 @@
+"""The motion network (Time-dependent DAG) engine; pure Python and numpy."""

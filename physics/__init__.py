@@ -1,0 +1,1 @@
+"""MuJoCo physics core of MotionNet: character, simulation, controllers (no bpy)."""

@@ -1,0 +1,1 @@
+"""Robot posture streaming and footstep planning; pure Python, numpy and pyserial."""

@@ -80,9 +80,9 @@ class ControlTargets:
 class BalanceGains:
     """Gains of the COM balance force (per kg, so they carry across morphologies)."""
 
-    kp: float = 40.0  # 1/s^2
-    kd: float = 12.0  # 1/s
-    ki: float = 5.0  # 1/s^3, removes the steady COM offset the joint servos leave
+    kp: float = 30.0  # 1/s^2
+    kd: float = 20.0  # 1/s
+    ki: float = 3.0  # 1/s^3, removes the steady COM offset the joint servos leave
     max_integral: float = 0.05  # m s, anti-windup bound of the integral term
     integral_zone: float = 0.05  # m, the integral only accumulates errors smaller than this
     max_accel: float = 3.0  # m/s^2, caps the virtual force at total_mass * max_accel

@@ -20,8 +20,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from physics.control import Controller, ControlTargets, EffectorTarget  # noqa: E402
 from physics.simulation import Simulation  # noqa: E402
 
-BLOCK = 1200  # steps per timed block (1 s of simulated time)
-BLOCKS = 7
+BLOCK = 240  # steps per timed block (0.2 s of simulated time, 12 animation ticks)
+BLOCKS = 25
 
 
 def controlled_simulation() -> Simulation:
@@ -40,26 +40,30 @@ def controlled_simulation() -> Simulation:
 
 def main() -> None:
     sim = controlled_simulation()
+    start = sim.snapshot()
     raw_model, raw_data = sim.model, mujoco.MjData(sim.model)
-    mujoco.mj_setState(raw_model, raw_data, sim.snapshot().state,
-                       mujoco.mjtState.mjSTATE_INTEGRATION)
-    raw_data.qfrc_applied[:] = sim.data.qfrc_applied  # same contact state, no controller
     raw_times, controlled_times = [], []
     for _ in range(BLOCKS):
-        start = time.perf_counter()
+        # raw: the same model from the same state, holding the controller's last torques,
+        # so both runs see the same contacts; 0.2 s is too short for it to sag much
+        mujoco.mj_setState(raw_model, raw_data, start.state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        began = time.perf_counter()
         for _ in range(BLOCK):
             mujoco.mj_step(raw_model, raw_data)
-        raw_times.append((time.perf_counter() - start) / BLOCK)
-        start = time.perf_counter()
+        raw_times.append((time.perf_counter() - began) / BLOCK)
+        sim.restore(start)
+        began = time.perf_counter()
         for _ in range(BLOCK // sim.substeps):
             sim.tick()
-        controlled_times.append((time.perf_counter() - start) / BLOCK)
+        controlled_times.append((time.perf_counter() - began) / BLOCK)
     raw = statistics.median(raw_times)
     controlled = statistics.median(controlled_times)
     print(f"raw_step_us: {raw * 1e6:.2f}")
     print(f"controlled_step_us: {controlled * 1e6:.2f}")
     print(f"overhead_ratio: {controlled / raw:.3f}")
     print(f"realtime_factor: {sim.timestep / controlled:.2f}")
+    print(f"raw_contacts: {raw_data.ncon}")
+    print(f"controlled_contacts: {sim.data.ncon}")
     print(f"fallen: {sim.has_fallen()}")
 
 

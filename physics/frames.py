@@ -13,8 +13,19 @@ import numpy as np
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product a * b; works on (4,) or (n, 4) arrays."""
-    aw, ax, ay, az = np.moveaxis(np.asarray(a, dtype=float), -1, 0)
-    bw, bx, by, bz = np.moveaxis(np.asarray(b, dtype=float), -1, 0)
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    if a.ndim == 1 and b.ndim == 1:
+        aw, ax, ay, az = a.tolist()
+        bw, bx, by, bz = b.tolist()
+        return np.array((
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ))
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
     return np.stack(
         (
             aw * bw - ax * bx - ay * by - az * bz,
@@ -32,12 +43,13 @@ def quat_conjugate(q: np.ndarray) -> np.ndarray:
 
 
 def quat_from_axis_angle(axis, angle: float) -> np.ndarray:
-    axis = np.asarray(axis, dtype=float)
-    norm = np.linalg.norm(axis)
+    x, y, z = (float(v) for v in axis)
+    norm = math.sqrt(x * x + y * y + z * z)
     if norm < 1e-12:
         return np.array([1.0, 0.0, 0.0, 0.0])
     half = 0.5 * angle
-    return np.concatenate(([math.cos(half)], math.sin(half) * axis / norm))
+    scale = math.sin(half) / norm
+    return np.array((math.cos(half), x * scale, y * scale, z * scale))
 
 
 def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:

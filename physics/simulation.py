@@ -98,6 +98,10 @@ class Simulation:
         self._pushed_bodies: set[int] = set()
         self._ground_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, GROUND_NAME)
         self._foot_ids = {self.index.body_id(b.name) for b in character.feet}
+        self._foot_names = {self.index.body_id(b.name): b.name for b in character.feet}
+        self._foot_forces_key: tuple | None = None
+        self._foot_forces: dict[str, float] = {}
+        self._forward_count = 0
         self._geom_body = self.model.geom_bodyid
         self._contact_force = np.zeros(6)
         self._warnings_seen = {kind: 0 for kind, _ in _MUJOCO_CHECKS}
@@ -144,7 +148,8 @@ class Simulation:
                 except SimulationDivergedError:
                     self._locate_divergence()
                     raise
-                self._remember_good_state()
+                if i != n - 1:
+                    self._remember_good_state()
 
     def tick(self) -> None:
         """One animation tick: the controller's tick, then `substeps` physics steps.
@@ -153,6 +158,7 @@ class Simulation:
         depends only on the state, and a restored snapshot replays to the bit.
         """
         mujoco.mj_forward(self.model, self.data)
+        self._forward_count += 1
         if self.controller is not None:
             self.controller.on_tick(self)
         self.step(self.substeps)
@@ -198,6 +204,10 @@ class Simulation:
         threshold catches runaway speeds before they reach MuJoCo's 1e10 limit.
         """
         data = self.data
+        if np.abs(data.qvel).max(initial=0.0) <= MAX_SPEED and data.warning[
+                mujoco.mjtWarning.mjWARN_BADQACC].number == self._warnings_seen[
+                mujoco.mjtWarning.mjWARN_BADQACC]:
+            return  # the common case: finite and bounded (NaN fails the comparison)
         for kind, reason in _MUJOCO_CHECKS:
             warning = data.warning[kind]
             if warning.number > self._warnings_seen[kind]:
@@ -274,6 +284,7 @@ class Simulation:
         self.data.xfrc_applied[:] = 0.0
         self._pushed_bodies.clear()
         mujoco.mj_forward(self.model, self.data)
+        self._forward_count += 1
         if snapshot.controller is not None and self.controller is not None:
             self.controller.set_state(snapshot.controller)
 
@@ -315,12 +326,26 @@ class Simulation:
         return out
 
     def foot_forces(self) -> dict[str, float]:
-        """Normal ground force on each foot (N)."""
+        """Normal ground force on each foot (N); computed once per simulation state."""
+        key = (self.data.time, self.data.ncon, self._forward_count)
+        if self._foot_forces_key == key:
+            return dict(self._foot_forces)
+        model, data = self.model, self.data
         forces = {b.name: 0.0 for b in self.character.feet}
-        for contact in self.contacts():
-            if contact.body in forces:
-                forces[contact.body] += contact.normal_force
-        return forces
+        names = self._foot_names
+        for i in range(data.ncon):
+            contact = data.contact[i]
+            g1, g2 = contact.geom1, contact.geom2
+            mine = g2 if g1 == self._ground_id else g1 if g2 == self._ground_id else -1
+            if mine < 0:
+                continue
+            body = self._geom_body[mine]
+            if body in names:
+                mujoco.mj_contactForce(model, data, i, self._contact_force)
+                forces[names[body]] += float(self._contact_force[0])
+        self._foot_forces_key = key
+        self._foot_forces = forces
+        return dict(forces)
 
     def bad_contact(self) -> bool:
         """True when any body other than a foot touches the ground."""

@@ -3,10 +3,16 @@
 Thesis 4.3.1: the toe-heel ratio places the COM along the foot (1 at the toes, 0.5 midway); the
 stance-swing ratio places it sideways: 0 midway between the feet, 0.5 over the stance foot's
 centre line, 1 at the stance foot's outer edge.
+
+The sole of each foot is read once from its geoms in the foot's own frame; at each tick only
+the foot's pose is applied, so these queries stay cheap at 60 Hz.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
+import mujoco
 import numpy as np
 
 from .frames import heading_matrix
@@ -14,103 +20,117 @@ from .frames import heading_matrix
 CONTACT_FORCE_THRESHOLD = 1.0  # N
 
 
+@dataclass(frozen=True)
+class Sole:
+    """A foot's sole in its body frame: bottom corners, heel and toe on the centre line."""
+
+    body_id: int
+    corners: np.ndarray  # (n, 3) bottom corners of the foot's geoms, body frame
+    heel: np.ndarray  # body-frame point at the back of the sole, centre line
+    toe: np.ndarray  # body-frame point at the front of the sole, centre line
+    heel_distance: float  # from the ankle (body origin) back to the heel, along x
+    toe_distance: float  # from the ankle forward to the toe, along x
+    half_width: float
+
+
+def read_sole(model: mujoco.MjModel, body_id: int) -> Sole:
+    """The sole of a foot from its box, capsule or sphere geoms at the model's rest pose."""
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    rot = data.xmat[body_id].reshape(3, 3)
+    origin = data.xpos[body_id]
+    corners = []
+    for g in range(model.ngeom):
+        if model.geom_bodyid[g] != body_id:
+            continue
+        size = model.geom_size[g]
+        geom_rot = data.geom_xmat[g].reshape(3, 3)
+        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
+            local = np.array([[sx * size[0], sy * size[1], sz * size[2]]
+                              for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        else:
+            radius = size[0]
+            half = size[1] if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE else 0.0
+            local = np.array([[sx * radius, sy * radius, sz * (half + radius)]
+                              for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+        world = data.geom_xpos[g] + local @ geom_rot.T
+        corners.append((world - origin) @ rot)
+    if not corners:
+        corners = [np.zeros((1, 3))]
+    points = np.concatenate(corners)
+    bottom = points[:, 2].min()
+    sole = points[points[:, 2] <= bottom + 1e-6]
+    x_min, x_max = float(sole[:, 0].min()), float(sole[:, 0].max())
+    y_min, y_max = float(sole[:, 1].min()), float(sole[:, 1].max())
+    y_mid = 0.5 * (y_min + y_max)
+    return Sole(
+        body_id=body_id,
+        corners=sole,
+        heel=np.array([x_min, y_mid, bottom]),
+        toe=np.array([x_max, y_mid, bottom]),
+        heel_distance=max(-x_min, 0.0),
+        toe_distance=max(x_max, 0.0),
+        half_width=0.5 * (y_max - y_min),
+    )
+
+
 class SupportGeometry:
-    """Reads foot boxes from the simulation; every point is in world coordinates."""
+    """Feet and support polygon of one simulation; every point is in world coordinates."""
 
     def __init__(self, sim) -> None:
         self.sim = sim
-        model = sim.model
-        self.feet = {}
-        for foot in sim.character.feet:
-            body_id = sim.index.body_id(foot.name)
-            geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body_id]
-            self.feet[foot.name] = (body_id, geoms)
+        self.soles = {foot.name: read_sole(sim.model, sim.index.body_id(foot.name))
+                      for foot in sim.character.feet}
+        names = list(self.soles)
+        self.left = next((n for n in names if n.lower().startswith("left")), None)
+        self.right = next((n for n in names if n.lower().startswith("right")), None)
 
     def heading_matrix(self) -> np.ndarray:
         return heading_matrix(self.sim.data.xquat[self.sim.index.root_id])
 
-    def foot_corners(self, foot: str) -> np.ndarray:
-        """The bottom corners of a foot's geoms in world coordinates (n, 3)."""
-        data, model = self.sim.data, self.sim.model
-        _, geoms = self.feet[foot]
-        corners = []
-        for g in geoms:
-            size = model.geom_size[g]
-            centre = data.geom_xpos[g]
-            rot = data.geom_xmat[g].reshape(3, 3)
-            if model.geom_type[g] == 6:  # box
-                local = np.array([[sx * size[0], sy * size[1], -size[2]]
-                                  for sx in (-1, 1) for sy in (-1, 1)])
-            else:
-                radius = size[0]
-                half = size[1] if model.geom_type[g] == 3 else 0.0
-                local = np.array([[0, 0, half + radius], [0, 0, -half - radius]])
-            corners.append(centre + local @ rot.T)
-        return np.concatenate(corners)
-
-    def foot_extent(self, foot: str, body_id: int) -> tuple[float, float, float]:
-        """Heel and toe distance from the ankle along the foot, and half the foot's width.
-
-        Measured in the foot's own frame, so it holds whatever the current pose.
-        """
+    def _to_world(self, foot: str, points: np.ndarray) -> np.ndarray:
+        sole = self.soles[foot]
         data = self.sim.data
-        corners = self.foot_corners(foot)
-        rot = data.xmat[body_id].reshape(3, 3)
-        local = (corners - data.xpos[body_id]) @ rot
-        heel = max(-float(local[:, 0].min()), 0.0)
-        toe = max(float(local[:, 0].max()), 0.0)
-        return heel, toe, 0.5 * float(local[:, 1].max() - local[:, 1].min())
+        return data.xpos[sole.body_id] + points @ data.xmat[sole.body_id].reshape(3, 3).T
 
-    def foot_axis_points(self, foot: str) -> tuple[np.ndarray, np.ndarray]:
-        """Heel and toe points (bottom centre, back and front) of a foot, along its x axis."""
-        body_id, _ = self.feet[foot]
-        corners = self.foot_corners(foot)
-        forward = self.sim.data.xmat[body_id].reshape(3, 3)[:, 0]
-        along = corners @ forward
-        centre = corners.mean(axis=0)
-        heel = centre + (along.min() - centre @ forward) * forward
-        toe = centre + (along.max() - centre @ forward) * forward
-        return heel, toe
+    def foot_corners(self, foot: str) -> np.ndarray:
+        """The bottom corners of a foot in world coordinates (n, 3)."""
+        return self._to_world(foot, self.soles[foot].corners)
+
+    def sole_point(self, foot: str, toe_heel_ratio: float) -> np.ndarray:
+        """The point on the sole's centre line, `toe_heel_ratio` of the way from heel to toe."""
+        sole = self.soles[foot]
+        return self._to_world(foot, sole.heel + toe_heel_ratio * (sole.toe - sole.heel))
 
     def com_target(self, stance: str, toe_heel_ratio: float, stance_swing_ratio: float):
         """World point whose floor projection the balance controller brings the COM to."""
         sim = self.sim
         com = sim.data.subtree_com[sim.index.root_id]
-        if len(self.feet) < 2 or stance == "none":
+        if self.left is None or self.right is None or stance == "none":
             return com.copy()
-        names = list(self.feet)
-        left = next((n for n in names if n.lower().startswith("left")), names[0])
-        right = next((n for n in names if n.lower().startswith("right")), names[1])
-        points = {}
-        for name in (left, right):
-            heel, toe = self.foot_axis_points(name)
-            points[name] = heel + toe_heel_ratio * (toe - heel)
+        left = self.sole_point(self.left, toe_heel_ratio)
+        right = self.sole_point(self.right, toe_heel_ratio)
         if stance == "double":
-            target = 0.5 * (points[left] + points[right])
+            target = 0.5 * (left + right)
         else:
-            stance_foot, other = (left, right) if stance == "left" else (right, left)
-            heading = self.heading_matrix()
-            side = heading[:, 1] if stance == "left" else -heading[:, 1]
-            mid = 0.5 * (points[left] + points[right])
-            centre = points[stance_foot]
-            corners = self.foot_corners(stance_foot)
-            outer = centre + side * ((corners @ side).max() - centre @ side)
+            stance_foot = self.left if stance == "left" else self.right
+            centre = left if stance == "left" else right
+            side = self.heading_matrix()[:, 1] * (1.0 if stance == "left" else -1.0)
+            lateral_mid = (0.5 * (left + right) - centre) @ side
+            lateral_outer = self.soles[stance_foot].half_width
             ratio = float(np.clip(stance_swing_ratio, 0.0, 1.0))
-            lateral_mid = (mid - centre) @ side
-            lateral_outer = (outer - centre) @ side
             if ratio <= 0.5:
                 lateral = lateral_mid * (1.0 - 2.0 * ratio)
             else:
                 lateral = lateral_outer * (2.0 * ratio - 1.0)
             target = centre + lateral * side
-        target = target.copy()
         target[2] = com[2]
         return target
 
     def support_polygon(self) -> np.ndarray:
         """Convex hull (counter-clockwise, (n, 2)) of the corners of feet touching the ground."""
         forces = self.sim.foot_forces()
-        points = [self.foot_corners(f)[:, :2] for f in self.feet
+        points = [self.foot_corners(f)[:, :2] for f in self.soles
                   if forces.get(f, 0.0) > CONTACT_FORCE_THRESHOLD]
         if not points:
             return np.zeros((0, 2))

@@ -299,7 +299,7 @@ class Controller:
             qtarget[index.joint(body).qpos] = value
 
         frames = dict(t.frames)
-        if t.feet_in_character_frame:
+        if t.feet_in_character_frame and self._free_root:
             for leg in self._legs.values():
                 frames.setdefault(leg.foot, "character")
         root = np.asarray(t.root_orientation, dtype=float)
@@ -541,6 +541,14 @@ class Controller:
 
     def com_target(self) -> np.ndarray:
         return self._com_target.copy()
+
+    @property
+    def tracking_torque(self) -> float:
+        """Sum of |tracking torque| over the joints, mean over the steps of the current tick
+        (the last complete tick's value before any step of this one has run)."""
+        if self._steps_this_tick:
+            return float(self._abs_tau_sum.sum()) / self._steps_this_tick
+        return self.last_tracking_torque
 
 
 _IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])

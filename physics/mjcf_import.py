@@ -21,10 +21,17 @@ Mapping rules:
 * Torque limit per DOF: from the actuators on the joint, |gear| times the largest force the
   actuator can produce (its forcerange, else gain * max |ctrlrange|), capped by the joint's
   actuatorfrcrange. Joints without a bounded actuator get `default_torque_limit`.
-* Default tracking gains: kp = torque_limit / 0.5 rad (the PD torque saturates at the limit for a
-  half-radian error), clamped to [5, 2000] N m/rad; kd None (2*sqrt(kp)). Passive stiffness and
-  damping are dropped (reported): the tracking controller replaces passive springs. Armature is
-  kept.
+* Default tracking gains, from the torque limit and the inertia I the joint moves (the largest
+  diagonal entry of MuJoCo's joint-space inertia over the joint's DOFs at the model pose, armature
+  included: the composite inertia of everything below the joint in the tree):
+  kp = max(torque_limit / 0.5 rad, I * (10 rad/s)^2), clamped to [5, 2000] N m/rad, so the PD
+  torque saturates at a half-radian error unless the load is so heavy that the servo would be
+  slower than 10 rad/s (1.6 Hz, about the rate at which gait trajectories change; such joints are
+  reported); kd = 2*sqrt(kp * I), critical damping. The thesis's kd = 2*sqrt(kp) ignores the
+  inertia: dm_control's humanoid has joints moving 0.02 to 9 kg m^2, so it leaves feet and arms
+  heavily overdamped (their error decays at sqrt(kp)/2 rad/s, 0.3 s per e-fold at kp 40) and heavy
+  subtrees underdamped. Passive stiffness and damping are dropped (reported): the tracking
+  controller replaces passive springs. Armature is kept.
 * Feet: bodies whose names contain "foot" or "toe".
 """
 
@@ -33,7 +40,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import mujoco
@@ -41,12 +48,14 @@ import numpy as np
 
 from .character import Body, Character, Geom, Joint, Quat, Vec3
 from .errors import ModelError
-from .mjcf_build import WorldOptions
+from .mjcf_build import WorldOptions, build_model
+from .model_index import ModelIndex
 
 DEFAULT_TORQUE_LIMIT = 100.0  # N m per DOF, for joints that no bounded actuator drives
 KP_SATURATION_ANGLE = 0.5  # rad: the tracking error at which the default PD torque saturates
 KP_MIN = 5.0
 KP_MAX = 2000.0
+TRACKING_FREQUENCY = 10.0  # rad/s: the slowest natural frequency sqrt(kp / I) of a default servo
 FOOT_WORDS = ("foot", "toe")
 MIN_MASS = 1e-6  # kg, given to massless bodies (the Character needs a positive mass)
 MIN_INERTIA = 1e-9  # kg m^2
@@ -108,9 +117,32 @@ class ImportResult:
         )
 
 
-def default_kp(torque_limit: float) -> float:
-    """The default tracking gain: saturates the torque at a 0.5 rad error, within [5, 2000]."""
-    return min(max(torque_limit / KP_SATURATION_ANGLE, KP_MIN), KP_MAX)
+def default_kp(torque_limit: float, inertia: float = 0.0) -> float:
+    """The default tracking gain: saturates the torque at a 0.5 rad error, unless moving
+    `inertia` (kg m^2) needs more for a 10 rad/s servo; within [5, 2000] N m/rad."""
+    wanted = max(torque_limit / KP_SATURATION_ANGLE, inertia * TRACKING_FREQUENCY**2)
+    return min(max(wanted, KP_MIN), KP_MAX)
+
+
+def critical_kd(kp: float, inertia: float) -> float:
+    """The damping gain that makes a servo of gain kp on `inertia` critically damped."""
+    return 2.0 * math.sqrt(kp * inertia)
+
+
+def joint_inertias(character: Character) -> dict[str, float]:
+    """Body name -> the largest joint-space inertia (kg m^2) over its joint's DOFs, at rest.
+
+    The diagonal of MuJoCo's mass matrix: the composite inertia of the joint's subtree about each
+    DOF axis plus armature, which does not depend on whether the root is free or fixed.
+    """
+    model = build_model(character, WorldOptions(fixed_root=True, ground=False))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    mass_matrix = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, mass_matrix)
+    diagonal = np.diag(mass_matrix)
+    index = ModelIndex(character, model)
+    return {name: float(diagonal[slots.dofs].max()) for name, slots in index.joints.items()}
 
 
 def import_mjcf(
@@ -290,20 +322,43 @@ class _Importer:
         self.note_feet(bodies)
         self.report_geoms_collide(poses)
         self.report_elements()
-        notes = tuple(self.notes)
         try:
-            character = Character(
-                name=model_name,
-                bodies=tuple(bodies),
-                source=f"MJCF: {self.label}",
-                notes=(
-                    f"imported from {self.label} with {len(notes)} report notes",
-                    *(f"{body} <- {', '.join(js)}" for body, js in joint_map.items()),
-                ),
-            )
+            draft = Character(name=model_name, bodies=tuple(bodies))
+            tuned = self.tune_gains(draft, joint_map)
         except ModelError as error:
             raise ModelError(f"{self.label}: {error}") from error
+        notes = tuple(self.notes)
+        character = replace(
+            draft,
+            bodies=tuned,
+            source=f"MJCF: {self.label}",
+            notes=(
+                f"imported from {self.label} with {len(notes)} report notes",
+                *(f"{body} <- {', '.join(js)}" for body, js in joint_map.items()),
+            ),
+        )
         return ImportResult(character=character, report=notes, joint_map=joint_map)
+
+    def tune_gains(
+        self, character: Character, joint_map: dict[str, tuple[str, ...]]
+    ) -> tuple[Body, ...]:
+        """The bodies with kp and kd from their torque limit and the inertia their joint moves."""
+        inertias = joint_inertias(character)
+        bodies = [character.root]
+        for body in character.bodies[1:]:
+            joint, inertia = body.joint, inertias[body.name]
+            kp = default_kp(joint.torque_limit, inertia)
+            if kp > default_kp(joint.torque_limit) * (1 + 1e-9):
+                self.note(
+                    "joint", joint_map[body.name][0], INFO,
+                    f"kp of body '{body.name}' raised to {kp:.4g} N m/rad (from "
+                    f"{default_kp(joint.torque_limit):.4g}) to move {inertia:.4g} kg m^2 at "
+                    f"{TRACKING_FREQUENCY:g} rad/s: its PD torque saturates at "
+                    f"{_deg(joint.torque_limit / kp)} of error, not 28.65 deg",
+                )
+            joint = replace(joint, kp=kp, kd=critical_kd(kp, inertia))
+            bodies.append(replace(body, joint=joint))
+        return tuple(bodies)
 
     def choose_root(self) -> int:
         m = self.m
@@ -682,7 +737,7 @@ class _Importer:
             anchor=_v(anchor),
             limits=limits,
             torque_limit=torque,
-            kp=default_kp(torque),
+            kp=default_kp(torque),  # provisional: tune_gains sets kp and kd from the inertia
             kd=None,
             armature=armature,
         )

@@ -157,11 +157,15 @@ class Simulation:
         `mj_forward` first, so what the controller reads at the tick (contacts, kinematics)
         depends only on the state, and a restored snapshot replays to the bit.
         """
-        mujoco.mj_forward(self.model, self.data)
-        self._forward_count += 1
+        self.forward()
         if self.controller is not None:
             self.controller.on_tick(self)
         self.step(self.substeps)
+
+    def forward(self) -> None:
+        """Recompute every derived quantity (kinematics, contacts, forces) of the state."""
+        mujoco.mj_forward(self.model, self.data)
+        self._forward_count += 1
 
     def _remember_good_state(self) -> None:
         mujoco.mj_getState(self.model, self.data, self._good_state, _STATE)

@@ -16,7 +16,14 @@ from physics.character import Character
 from physics.errors import ModelError
 from physics.humanoid import default_humanoid
 from physics.mjcf_build import WorldOptions, build_model, to_mjcf
-from physics.mjcf_import import ImportNote, ImportResult, default_kp, import_mjcf
+from physics.mjcf_import import (
+    ImportNote,
+    ImportResult,
+    critical_kd,
+    default_kp,
+    import_mjcf,
+    joint_inertias,
+)
 
 # MjSpec.to_xml writes 6 significant digits, so exported lengths, angles and inertias are close
 # (relative 1e-5), not bit-exact; the default humanoid's masses have few digits and survive.
@@ -210,7 +217,7 @@ def test_dm_control_humanoid_structure(dm_humanoid: tuple[mujoco.MjModel, Import
 
 
 def test_dm_control_humanoid_joints(dm_humanoid: tuple[mujoco.MjModel, ImportResult]) -> None:
-    _, result = dm_humanoid
+    original, result = dm_humanoid
     c = result.character
     # swing cone: the largest |range| of the three hip hinges (-110 and -120 degrees).
     close(c.body("right_thigh").joint.limits, [(0.0, math.radians(110))])
@@ -224,10 +231,27 @@ def test_dm_control_humanoid_joints(dm_humanoid: tuple[mujoco.MjModel, ImportRes
     assert knee.torque_limit == pytest.approx(80.0)
     assert c.body("right_thigh").joint.torque_limit == pytest.approx(120.0)
     assert c.body("right_foot").joint.torque_limit == pytest.approx(20.0)
+    # gains from the torque limit and the inertia each joint moves: the original's mass-matrix
+    # diagonal at its model pose (the ankles' second hinge moved to the first one's anchor, so
+    # their inertia differs a little from the original's)
+    data = mujoco.MjData(original)
+    mujoco.mj_forward(original, data)
+    mass_matrix = np.zeros((original.nv, original.nv))
+    mujoco.mj_fullM(original, data, mass_matrix)
     for body in c.bodies[1:]:
-        assert body.joint.kp == pytest.approx(default_kp(body.joint.torque_limit))
-        assert body.joint.kd is None
-    assert knee.kp == pytest.approx(160.0)
+        dofs = [original.joint(j).dofadr[0] for j in result.joint_map[body.name]]
+        inertia = float(np.diag(mass_matrix)[dofs].max())
+        rel = 0.25 if body.is_foot else 1e-6
+        kp = default_kp(body.joint.torque_limit, inertia)
+        assert body.joint.kp == pytest.approx(kp, rel=rel), body.name
+        assert body.joint.kd == pytest.approx(critical_kd(body.joint.kp, inertia), rel=rel)
+    assert knee.kp == pytest.approx(160.0)  # torque limit / 0.5 rad: fast enough for the shin
+    # the abdomen carries the whole lower body (the tree is rooted at the torso): 8.8 kg m^2
+    # needs more than 80 N m/rad for a 10 rad/s servo, and the report says so
+    assert c.body("lower_waist").joint.kp == pytest.approx(876, rel=1e-3)
+    assert c.body("pelvis").joint.kp == pytest.approx(603, rel=1e-3)
+    for joint in ("abdomen_z", "abdomen_x"):
+        assert any("raised" in n.message for n in notes(result, "joint")[joint]), joint
     ankle = c.body("left_foot").joint
     assert ankle.anchor == pytest.approx((0.0, 0.0, 0.08))  # the first hinge's anchor
     norm = math.sqrt(1.25)
@@ -520,5 +544,18 @@ def test_default_kp_rule() -> None:
     assert default_kp(100.0) == pytest.approx(200.0)
     assert default_kp(0.1) == pytest.approx(5.0)
     assert default_kp(1e4) == pytest.approx(2000.0)
+    assert default_kp(100.0, inertia=1.0) == pytest.approx(200.0)  # 10 rad/s needs only 100
+    assert default_kp(100.0, inertia=5.0) == pytest.approx(500.0)  # a heavy load raises kp
+    assert critical_kd(400.0, 1.0) == pytest.approx(40.0)
+    # the inertia a joint moves: a 2 kg ball 0.5 m from its hinge, plus the armature
+    arm = import_mjcf("""
+    <mujoco><worldbody><body name="base"><body name="link">
+      <joint name="j" axis="0 1 0" armature="0.1"/>
+      <geom type="sphere" size="0.01" pos="0 0 -0.5" mass="2"/>
+    </body></body></worldbody></mujoco>""").character
+    expected = 2.0 * 0.25 + 0.4 * 2.0 * 0.01**2 + 0.1
+    assert joint_inertias(arm)["link"] == pytest.approx(expected, rel=1e-9)
+    assert arm.body("link").joint.kd == pytest.approx(critical_kd(arm.body("link").joint.kp,
+                                                                  expected))
     with pytest.raises(ModelError, match="default torque limit"):
         import_mjcf(ODDITIES, default_torque_limit=0.0)

@@ -131,7 +131,8 @@ def channel_value(
         f"feedback channel '{name}' has no component '{component}'; use x, y, z or 0, 1, 2")
 
 
-def read_feedback(sim: Simulation, controller: Controller | None = None) -> Feedback:
+def read_feedback(sim: Simulation, controller: Controller | None = None,
+                  forward: bool = True) -> Feedback:
     """Every channel at the current state of `sim`, for the stance of `controller.targets`.
 
     Runs `mj_forward` first (the state is not changed; `Simulation.tick` does the same before
@@ -139,7 +140,8 @@ def read_feedback(sim: Simulation, controller: Controller | None = None) -> Feed
     Without a controller the stance is "none" and the total torque 0.
     """
     model, data = sim.model, sim.data
-    sim.forward()
+    if forward:  # Simulation.tick has just done it when a controller reads at the tick
+        sim.forward()
     stance = "none" if controller is None else controller.targets.stance
     if stance not in STANCES:
         raise ControlError(f"stance must be one of {STANCES}, got '{stance}'")

@@ -1,0 +1,423 @@
+"""A motion network as plain data: nodes, links, saved groups and exposed parameters.
+
+`Graph` is what the Blender tree converts to and what the JSON format stores. `validate`
+checks it before it runs and raises a typed `GraphError` naming the nodes and sockets
+involved; `node_tree.network.compile_graph` turns a valid graph into a `Network`.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+
+from .channels import COMPONENTS, CONTROL_CHANNELS, FEEDBACK_CHANNELS
+from .errors import (
+    CycleError,
+    GraphError,
+    MissingInputError,
+    SocketKindError,
+    UnknownChannelError,
+)
+from .kinds import GROUP_KINDS, KINDS, NodeKind, control_target_kind
+
+
+@dataclass
+class Node:
+    id: str
+    kind: str
+    properties: dict = field(default_factory=dict)
+    label: str = ""
+
+
+@dataclass(frozen=True)
+class Link:
+    from_node: str
+    from_socket: str
+    to_node: str
+    to_socket: str
+
+    def describe(self) -> str:
+        return f"{self.from_node}.{self.from_socket} -> {self.to_node}.{self.to_socket}"
+
+
+@dataclass(frozen=True)
+class ExposedParameter:
+    """A property value the sampling search may vary, within [low, high].
+
+    `path` addresses a number inside the node's properties: "value", "value[1]", "threshold",
+    "splines[0].keys[2].value", "splines[0].keys[2].time", "splines[0].keys[2].handle_left[1]",
+    "keys[1].time" (a step function's key).
+    """
+
+    node: str
+    path: str
+    low: float
+    high: float
+
+
+@dataclass
+class Group:
+    """A saved sub-network: instantiated by Group nodes, e.g. one leg network for both legs.
+
+    `inputs` and `outputs` are the interface: (socket name, kind) pairs. Inside `graph`, the
+    GroupInput node's outputs carry the inputs and the GroupOutput node's inputs the outputs.
+    """
+
+    name: str
+    graph: Graph
+    inputs: tuple[tuple[str, str], ...] = ()
+    outputs: tuple[tuple[str, str], ...] = ()
+    description: str = ""
+
+
+@dataclass
+class Graph:
+    nodes: list[Node] = field(default_factory=list)
+    links: list[Link] = field(default_factory=list)
+    groups: dict[str, Group] = field(default_factory=dict)
+    exposed: list[ExposedParameter] = field(default_factory=list)
+    name: str = "controller"
+    description: str = ""
+
+    def node(self, node_id: str) -> Node:
+        for node in self.nodes:
+            if node.id == node_id:
+                return node
+        raise GraphError(f"no node '{node_id}'", nodes=(node_id,))
+
+    def add(self, node_id: str, kind: str, label: str = "", **properties) -> Node:
+        """Add a node with the kind's default properties, overridden by `properties`."""
+        if kind not in KINDS:
+            raise GraphError(f"node '{node_id}': unknown node kind '{kind}'", nodes=(node_id,))
+        values = {p.name: copy.deepcopy(p.default) for p in KINDS[kind].properties}
+        values.update(properties)
+        node = Node(node_id, kind, values, label)
+        self.nodes.append(node)
+        return node
+
+    def link(self, source: str, target: str) -> Link:
+        """Link "node.socket" to "node.socket"; a bare node name means its first socket."""
+        from_node, from_socket = _split(source)
+        to_node, to_socket = _split(target)
+        if from_socket is None:
+            from_socket = _sockets(self, self.node(from_node), "out")[0][0]
+        if to_socket is None:
+            to_socket = _sockets(self, self.node(to_node), "in")[0][0]
+        link = Link(from_node, from_socket, to_node, to_socket)
+        self.links.append(link)
+        return link
+
+    def expose(self, node: str, path: str, low: float, high: float) -> ExposedParameter:
+        parameter = ExposedParameter(node, path, float(low), float(high))
+        self.exposed.append(parameter)
+        return parameter
+
+    def copy(self) -> Graph:
+        return copy.deepcopy(self)
+
+
+def _split(address: str) -> tuple[str, str | None]:
+    if "." in address:
+        node, socket = address.rsplit(".", 1)
+        return node, socket
+    return address, None
+
+
+def kind_of(node: Node) -> NodeKind:
+    try:
+        return KINDS[node.kind]
+    except KeyError:
+        raise GraphError(f"node '{node.id}': unknown node kind '{node.kind}'",
+                         nodes=(node.id,)) from None
+
+
+def _sockets(graph: Graph, node: Node, direction: str) -> list[tuple[str, str, bool, bool]]:
+    """(name, kind, required, variadic) of a node's inputs or outputs, groups included."""
+    kind = kind_of(node)
+    if node.kind in GROUP_KINDS:
+        group_name = node.properties.get("group")
+        if node.kind == "Group":
+            group = graph.groups.get(group_name)
+            if group is None:
+                raise GraphError(f"node '{node.id}': no saved group '{group_name}'",
+                                 nodes=(node.id,))
+            interface = group.inputs if direction == "in" else group.outputs
+            return [(name, sock_kind, True, False) for name, sock_kind in interface]
+        interface = node.properties.get("interface", ())
+        if (node.kind == "GroupInput") == (direction == "out"):
+            return [(name, sock_kind, True, False) for name, sock_kind in interface]
+        return []
+    sockets = kind.inputs if direction == "in" else kind.outputs
+    return [(s.name, s.kind, s.required, s.variadic) for s in sockets]
+
+
+ACCEPTS = {
+    "step": {"step"},
+    "scalar": {"scalar", "step"},
+    "vector": {"vector", "scalar"},
+    "any": {"scalar", "vector", "step"},
+}
+
+
+def validate(graph: Graph) -> list[str]:
+    """Check a graph (groups already inlined or not); return its nodes in evaluation order.
+
+    Raises the first problem found as a GraphError subclass naming nodes and sockets.
+    """
+    ids = [node.id for node in graph.nodes]
+    seen: set[str] = set()
+    for node_id in ids:
+        if not node_id:
+            raise GraphError("a node has an empty id")
+        if node_id in seen:
+            raise GraphError(f"node id '{node_id}' is used twice", nodes=(node_id,))
+        seen.add(node_id)
+    nodes = {node.id: node for node in graph.nodes}
+    inputs = {node.id: _sockets(graph, node, "in") for node in graph.nodes}
+    outputs = {node.id: _sockets(graph, node, "out") for node in graph.nodes}
+    for node in graph.nodes:
+        _validate_properties(node)
+
+    incoming: dict[tuple[str, str], list[Link]] = {}
+    for link in graph.links:
+        if link.from_node not in nodes or link.to_node not in nodes:
+            missing = link.from_node if link.from_node not in nodes else link.to_node
+            raise GraphError(f"link {link.describe()}: no node '{missing}' (dangling link)",
+                             nodes=(missing,))
+        if link.from_socket not in {s[0] for s in outputs[link.from_node]}:
+            raise GraphError(
+                f"link {link.describe()}: node '{link.from_node}' has no output "
+                f"'{link.from_socket}'", nodes=(link.from_node,), sockets=(link.from_socket,))
+        if link.to_socket not in {s[0] for s in inputs[link.to_node]}:
+            raise GraphError(
+                f"link {link.describe()}: node '{link.to_node}' has no input "
+                f"'{link.to_socket}'", nodes=(link.to_node,), sockets=(link.to_socket,))
+        incoming.setdefault((link.to_node, link.to_socket), []).append(link)
+
+    order = _topological_order(graph, nodes)
+    kinds: dict[tuple[str, str], str] = {}
+    for node_id in order:
+        node = nodes[node_id]
+        linked_kinds = []
+        for name, sock_kind, required, variadic in inputs[node_id]:
+            links = incoming.get((node_id, name), [])
+            if len(links) > 1 and not variadic:
+                raise GraphError(
+                    f"node '{node_id}': input '{name}' has {len(links)} links; it takes one",
+                    nodes=(node_id,), sockets=(name,))
+            if not links and required:
+                raise MissingInputError(f"node '{node_id}': required input '{name}' is not "
+                                        f"linked", nodes=(node_id,), sockets=(name,))
+            for link in links:
+                source_kind = kinds[(link.from_node, link.from_socket)]
+                if source_kind not in ACCEPTS[sock_kind]:
+                    raise SocketKindError(
+                        f"link {link.describe()}: a {source_kind} output cannot feed the "
+                        f"{sock_kind} input '{name}' of '{node_id}'",
+                        nodes=(link.from_node, node_id), sockets=(link.from_socket, name))
+                linked_kinds.append(source_kind)
+            if not links:
+                linked_kinds.append(None)
+        kind = kind_of(node)
+        declared = [s[1] for s in outputs[node_id]]
+        if kind.output_kinds is not None:
+            resolved = kind.output_kinds(node.properties, linked_kinds)
+            declared = [resolved[0] if d == "any" else d for d in declared]
+        for (name, *_), out_kind in zip(outputs[node_id], declared, strict=True):
+            kinds[(node_id, name)] = "scalar" if out_kind == "any" else out_kind
+        if node.kind == "ControlOutput":
+            _validate_targets(node, linked_kinds[0])
+        if node.kind == "Modulation":
+            _require_timed_step(graph, nodes, incoming, node_id)
+    _validate_exposed(graph, nodes)
+    return order
+
+
+def _topological_order(graph: Graph, nodes: dict[str, Node]) -> list[str]:
+    successors: dict[str, list[str]] = {node_id: [] for node_id in nodes}
+    indegree = {node_id: 0 for node_id in nodes}
+    for link in graph.links:
+        successors[link.from_node].append(link.to_node)
+        indegree[link.to_node] += 1
+    ready = [node.id for node in graph.nodes if indegree[node.id] == 0]
+    order = []
+    while ready:
+        node_id = ready.pop(0)
+        order.append(node_id)
+        for successor in successors[node_id]:
+            indegree[successor] -= 1
+            if indegree[successor] == 0:
+                ready.append(successor)
+    if len(order) != len(nodes):
+        stuck = sorted(node_id for node_id, degree in indegree.items() if degree > 0)
+        raise CycleError(
+            f"links form a cycle through {', '.join(stuck)}; close loops through the physics "
+            f"with a Feedback node instead", nodes=tuple(stuck))
+    return order
+
+
+def _require_timed_step(graph, nodes, incoming, node_id: str) -> None:
+    """Modulation needs to know where each step starts and ends: a step function upstream."""
+    links = incoming.get((node_id, "step"), [])
+    source = nodes[links[0].from_node] if links else None
+    while source is not None and source.kind == "Not":
+        upstream = incoming.get((source.id, "step"), [])
+        source = nodes[upstream[0].from_node] if upstream else None
+    if source is None or source.kind not in ("StepFunction", "GroupInput"):
+        raise GraphError(
+            f"node '{node_id}': its step must come from a StepFunction (possibly through Not), "
+            f"so each step's start and end are known", nodes=(node_id,), sockets=("step",))
+
+
+def _validate_targets(node: Node, value_kind: str | None) -> None:
+    targets = node.properties.get("targets") or ()
+    if not targets:
+        raise GraphError(f"node '{node.id}': a ControlOutput needs at least one target",
+                         nodes=(node.id,))
+    for index, target in enumerate(targets):
+        where = f"node '{node.id}' target {index}"
+        channel = target.get("channel")
+        if channel not in CONTROL_CHANNELS:
+            raise UnknownChannelError(f"{where}: unknown control channel '{channel}'",
+                                      nodes=(node.id,), sockets=("value",))
+        spec = CONTROL_CHANNELS[channel]
+        component = target.get("component") or None
+        if component is not None and (spec.kind != "vector" or component not in COMPONENTS):
+            raise GraphError(f"{where}: channel '{channel}' has no component '{component}'",
+                             nodes=(node.id,))
+        if spec.target in ("joint", "body") and not target.get("target"):
+            raise GraphError(f"{where}: channel '{channel}' needs a target {spec.target}",
+                             nodes=(node.id,))
+        wanted = control_target_kind(target)
+        if value_kind is not None and value_kind not in ACCEPTS[wanted] and not (
+                wanted == "vector" and value_kind == "vector"):
+            raise SocketKindError(
+                f"{where}: a {value_kind} value cannot drive the {wanted} channel '{channel}'",
+                nodes=(node.id,), sockets=("value",))
+        scale = target.get("scale", 1.0)
+        numbers = scale if isinstance(scale, (list, tuple)) else [scale]
+        if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in numbers):
+            raise GraphError(f"{where}: scale must be finite numbers, got {scale!r}",
+                             nodes=(node.id,))
+
+
+def _validate_properties(node: Node) -> None:
+    if node.kind == "Feedback":
+        channel = node.properties.get("channel")
+        if channel not in FEEDBACK_CHANNELS:
+            raise UnknownChannelError(f"node '{node.id}': unknown feedback channel '{channel}'",
+                                      nodes=(node.id,))
+        component = node.properties.get("component") or ""
+        if component and (component not in COMPONENTS
+                          or FEEDBACK_CHANNELS[channel].kind != "vector"):
+            raise GraphError(f"node '{node.id}': feedback channel '{channel}' has no "
+                             f"component '{component}'", nodes=(node.id,))
+    elif node.kind == "StepFunction":
+        keys = node.properties.get("keys") or ()
+        if len(keys) < 1:
+            raise GraphError(f"node '{node.id}': a step function needs a key", nodes=(node.id,))
+        times = [k[0] for k in keys]
+        if any(b <= a for a, b in zip(times, times[1:], strict=False)):
+            raise GraphError(f"node '{node.id}': step times must increase, got {times}",
+                             nodes=(node.id,))
+        if any(k[1] not in (0, 1, 0.0, 1.0, True, False) for k in keys):
+            raise GraphError(f"node '{node.id}': step levels must be 0 or 1", nodes=(node.id,))
+    elif node.kind == "Trajectory":
+        splines = node.properties.get("splines") or ()
+        if len(splines) not in (1, 3):
+            raise GraphError(f"node '{node.id}': a trajectory has 1 or 3 splines, got "
+                             f"{len(splines)}", nodes=(node.id,))
+    elif node.kind == "SampledTrajectory":
+        samples = node.properties.get("samples") or ()
+        if not samples or not node.properties.get("rate", 0) > 0:
+            raise GraphError(f"node '{node.id}': needs samples and a positive rate",
+                             nodes=(node.id,))
+    elif node.kind == "Constant":
+        value = node.properties.get("value")
+        numbers = value if isinstance(value, (list, tuple)) else [value]
+        if len(numbers) not in (1, 3) or not all(
+                isinstance(v, (int, float)) and math.isfinite(v) for v in numbers):
+            raise GraphError(f"node '{node.id}': value must be a finite number or 3 numbers",
+                             nodes=(node.id,))
+
+
+def _validate_exposed(graph: Graph, nodes: dict[str, Node]) -> None:
+    from .parameters import read_parameter
+
+    for parameter in graph.exposed:
+        if parameter.node not in nodes:
+            raise GraphError(f"exposed parameter {parameter.node}:{parameter.path}: no such "
+                             f"node", nodes=(parameter.node,))
+        read_parameter(nodes[parameter.node], parameter.path)
+        if not parameter.low <= parameter.high:
+            raise GraphError(f"exposed parameter {parameter.node}:{parameter.path}: low "
+                             f"{parameter.low} above high {parameter.high}",
+                             nodes=(parameter.node,))
+
+
+def inline_groups(graph: Graph, depth: int = 0) -> Graph:
+    """The graph with every Group node replaced by a copy of its saved sub-network.
+
+    Inner nodes are named "<group node>/<inner node>", so errors still say where they are.
+    """
+    if depth > 16:
+        raise GraphError("groups nest more than 16 deep (a group containing itself?)")
+    if not any(node.kind == "Group" for node in graph.nodes):
+        return graph
+    result = Graph(name=graph.name, description=graph.description, groups=graph.groups,
+                   exposed=list(graph.exposed))
+    inner_graphs: dict[str, Graph] = {}
+    for node in graph.nodes:
+        if node.kind != "Group":
+            result.nodes.append(copy.deepcopy(node))
+            continue
+        group = graph.groups.get(node.properties.get("group"))
+        if group is None:
+            raise GraphError(f"node '{node.id}': no saved group "
+                             f"'{node.properties.get('group')}'", nodes=(node.id,))
+        inner = inline_groups(Graph(nodes=group.graph.nodes, links=group.graph.links,
+                                    groups=graph.groups), depth + 1)
+        inner_graphs[node.id] = inner
+        prefix = f"{node.id}/"
+        kinds = {n.id: n.kind for n in inner.nodes}
+        for inner_node in inner.nodes:
+            if inner_node.kind not in ("GroupInput", "GroupOutput"):
+                result.nodes.append(Node(prefix + inner_node.id, inner_node.kind,
+                                         copy.deepcopy(inner_node.properties),
+                                         inner_node.label))
+        for link in inner.links:
+            if "GroupInput" in (kinds.get(link.from_node), kinds.get(link.to_node)) or \
+                    kinds.get(link.to_node) == "GroupOutput":
+                continue  # rewired below to the outside
+            result.links.append(Link(prefix + link.from_node, link.from_socket,
+                                     prefix + link.to_node, link.to_socket))
+
+    def boundary(node_id: str, socket: str, side: str) -> list[tuple[str, str]]:
+        """Inside ends of a group socket: what feeds a GroupOutput socket, or what a
+        GroupInput socket feeds."""
+        inner = inner_graphs[node_id]
+        kinds = {n.id: n.kind for n in inner.nodes}
+        prefix = f"{node_id}/"
+        if side == "out":
+            return [(prefix + k.from_node, k.from_socket) for k in inner.links
+                    if kinds.get(k.to_node) == "GroupOutput" and k.to_socket == socket]
+        return [(prefix + k.to_node, k.to_socket) for k in inner.links
+                if kinds.get(k.from_node) == "GroupInput" and k.from_socket == socket]
+
+    for link in graph.links:
+        sources = [(link.from_node, link.from_socket)]
+        if link.from_node in inner_graphs:
+            sources = boundary(link.from_node, link.from_socket, "out")
+            if not sources:
+                raise MissingInputError(
+                    f"group node '{link.from_node}': its output '{link.from_socket}' is not "
+                    f"linked inside the group", nodes=(link.from_node,),
+                    sockets=(link.from_socket,))
+        targets = [(link.to_node, link.to_socket)]
+        if link.to_node in inner_graphs:
+            targets = boundary(link.to_node, link.to_socket, "in")
+        for from_node, from_socket in sources:
+            for to_node, to_socket in targets:
+                result.links.append(Link(from_node, from_socket, to_node, to_socket))
+    return result

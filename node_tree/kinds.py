@@ -1,0 +1,549 @@
+"""Every node kind, declared once: sockets, properties with defaults, and evaluation.
+
+The Blender node classes and the JSON schema are generated from these declarations; adding a
+node kind is one `NodeKind(...)` here plus its tests.
+
+Evaluation is a function of time: `evaluate(ev, t)` returns the node's value at time `t`, and
+`ev.get(i, t)` asks an input for its value at any time. That is what lets Modulation play its
+input trajectories time-scaled into each step (thesis 4.1.1); everywhere else `t` is the tick's
+time. Socket kinds: "scalar", "vector", "step" and "any" (see `values.py` for how values mix).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from . import values as vals
+from .channels import COMPONENTS, CONTROL_CHANNELS, FEEDBACK_CHANNELS
+from .values import Step
+
+SOCKET_KINDS = ("scalar", "vector", "step", "any")
+
+
+@dataclass(frozen=True)
+class SocketDecl:
+    name: str
+    kind: str
+    required: bool = True
+    variadic: bool = False  # takes any number of links (Add, Multiply)
+    doc: str = ""
+
+
+@dataclass(frozen=True)
+class PropertyDecl:
+    name: str
+    type: str  # float, int, bool, string, enum, vector, number (float or vector), splines,
+    #            samples, steps, targets
+    default: object = None
+    choices: tuple = ()
+    doc: str = ""
+    exposable: bool = False  # may be marked as an exposed parameter for the sampling search
+
+
+@dataclass(frozen=True)
+class NodeKind:
+    name: str
+    category: str
+    doc: str
+    inputs: tuple[SocketDecl, ...] = ()
+    outputs: tuple[SocketDecl, ...] = ()
+    properties: tuple[PropertyDecl, ...] = ()
+    evaluate: Callable | None = None
+    # output kinds from (properties, kinds of the linked inputs); None: as declared
+    output_kinds: Callable | None = None
+    # the time range a Modulation scales into a step; None: no own time range
+    span: Callable | None = None
+    stateful: bool = False
+    extra: dict = field(default_factory=dict)
+
+    def input_index(self, name: str) -> int:
+        for i, socket in enumerate(self.inputs):
+            if socket.name == name:
+                return i
+        return -1
+
+    def output_index(self, name: str) -> int:
+        for i, socket in enumerate(self.outputs):
+            if socket.name == name:
+                return i
+        return -1
+
+
+KINDS: dict[str, NodeKind] = {}
+
+
+def declare(kind: NodeKind) -> NodeKind:
+    KINDS[kind.name] = kind
+    return kind
+
+
+def _same_as_first_input(props, input_kinds) -> tuple[str, ...]:
+    first = input_kinds[0] if input_kinds else None
+    return ("vector" if first == "vector" else "scalar",)
+
+
+def _same_as_input(index: int) -> Callable:
+    def resolve(props, input_kinds) -> tuple[str, ...]:
+        kind = input_kinds[index] if len(input_kinds) > index else None
+        return ("vector" if kind == "vector" else "step" if kind == "step" else "scalar",)
+    return resolve
+
+
+def _vector_if_any(props, input_kinds) -> tuple[str, ...]:
+    return ("vector" if "vector" in input_kinds else "scalar",)
+
+
+def _by_dimension(key: str) -> Callable:
+    def resolve(props, input_kinds) -> tuple[str, ...]:
+        return ("vector" if _dimension(props, key) == 3 else "scalar",)
+    return resolve
+
+
+def _dimension(props: dict, key: str) -> int:
+    value = props.get(key)
+    if key == "splines":
+        return len(value or ())
+    if key == "value":
+        return 3 if isinstance(value, (list, tuple)) else 1
+    if key == "samples":
+        return 3 if value and isinstance(value[0], (list, tuple)) else 1
+    return 1
+
+
+# -- inputs: trajectories, steps, constants, feedback, time ----------------------------------
+def _eval_trajectory(ev, t: float):
+    splines = ev.cache["splines"]
+    if len(splines) == 1:
+        return splines[0](t)
+    return (splines[0](t), splines[1](t), splines[2](t))
+
+
+def _span_trajectory(ev):
+    return ev.cache["span"]
+
+
+declare(NodeKind(
+    "Trajectory", "Input",
+    "A spline (an F-curve in Blender) per component: one for a scalar, three for a vector.",
+    outputs=(SocketDecl("value", "any"),),
+    properties=(PropertyDecl("splines", "splines", (), doc="one or three splines"),),
+    evaluate=_eval_trajectory, output_kinds=_by_dimension("splines"), span=_span_trajectory,
+))
+
+
+def _eval_sampled(ev, t: float):
+    start, rate, samples, cyclic = ev.cache["sampled"]
+    count = len(samples)
+    position = (t - start) * rate
+    if cyclic and count > 1:
+        position %= count - 1
+    if position <= 0.0 or count == 1:
+        return samples[0]
+    if position >= count - 1:
+        return samples[-1]
+    low = int(position)
+    frac = position - low
+    a, b = samples[low], samples[low + 1]
+    if isinstance(a, tuple):
+        return (a[0] + (b[0] - a[0]) * frac, a[1] + (b[1] - a[1]) * frac,
+                a[2] + (b[2] - a[2]) * frac)
+    return a + (b - a) * frac
+
+
+def _span_sampled(ev):
+    start, rate, samples, _ = ev.cache["sampled"]
+    return (start, start + (len(samples) - 1) / rate)
+
+
+declare(NodeKind(
+    "SampledTrajectory", "Input",
+    "Dense samples at a fixed rate, linearly interpolated (motion capture); held at the ends.",
+    outputs=(SocketDecl("value", "any"),),
+    properties=(
+        PropertyDecl("start", "float", 0.0, doc="time of the first sample (s)"),
+        PropertyDecl("rate", "float", 60.0, doc="samples per second"),
+        PropertyDecl("samples", "samples", (0.0,), doc="floats, or [x, y, z] triples"),
+        PropertyDecl("cyclic", "bool", False, doc="repeat the samples"),
+    ),
+    evaluate=_eval_sampled, output_kinds=_by_dimension("samples"), span=_span_sampled,
+))
+
+
+def step_at(keys: tuple[tuple[float, float], ...], periodic: bool, t: float) -> Step:
+    """The step function's level at t and the interval [start, end) it holds over.
+
+    Levels hold from one key to the next (an F-curve with constant interpolation). Periodic:
+    the keys repeat with period last - first (the last key only marks the period's end), as
+    a Cycles modifier repeats an F-curve.
+    """
+    times = [float(k[0]) for k in keys]
+    levels = [1.0 if k[1] > 0.5 else 0.0 for k in keys]
+    offset = 0.0
+    if periodic and len(times) >= 2 and times[-1] > times[0]:
+        period = times[-1] - times[0]
+        cycles = math.floor((t - times[0]) / period)
+        offset = cycles * period
+        local = t - offset
+        count = len(times) - 1
+        # three periods side by side, so a run of one level can be followed across the seams
+        times = [times[j] + m * period for m in (-1, 0, 1) for j in range(count)]
+        levels = levels[:count] * 3
+        index = count + max(j for j in range(count) if times[count + j] <= local)
+        if len(set(levels)) == 1:
+            return Step(levels[0])
+    else:
+        local = t
+        index = 0 if t < times[0] else max(j for j in range(len(times)) if times[j] <= t)
+    level = levels[index]
+    first = index
+    while first > 0 and levels[first - 1] == level:
+        first -= 1
+    last = index + 1
+    while last < len(times) and levels[last] == level:
+        last += 1
+    start = -math.inf if first == 0 and not periodic else times[first] + offset
+    end = math.inf if last >= len(times) else times[last] + offset
+    del local
+    return Step(level, start, end)
+
+
+def _eval_step_function(ev, t: float) -> Step:
+    keys, periodic = ev.cache["steps"]
+    return step_at(keys, periodic, t)
+
+
+def _span_steps(ev):
+    keys, _ = ev.cache["steps"]
+    return (keys[0][0], keys[-1][0])
+
+
+declare(NodeKind(
+    "StepFunction", "Input",
+    "A boolean trajectory of 0/1 control points, optionally periodic: it drives the stance "
+    "state, toggles components and times the Modulation and Switch nodes.",
+    outputs=(SocketDecl("step", "step"),),
+    properties=(
+        PropertyDecl("keys", "steps", ((0.0, 1.0), (0.5, 0.0), (1.0, 1.0)),
+                     doc="(time, level) pairs, times ascending"),
+        PropertyDecl("periodic", "bool", True,
+                     doc="repeat with period last - first key time"),
+    ),
+    evaluate=_eval_step_function, span=_span_steps,
+))
+
+
+def _eval_constant(ev, t: float):
+    return ev.cache["constant"]
+
+
+declare(NodeKind(
+    "Constant", "Input", "A fixed scalar or vector.",
+    outputs=(SocketDecl("value", "any"),),
+    properties=(PropertyDecl("value", "number", 0.0, exposable=True),),
+    evaluate=_eval_constant, output_kinds=_by_dimension("value"),
+))
+
+
+def _eval_feedback(ev, t: float):
+    channel, component = ev.cache["feedback"]
+    value = ev.net.feedback.get(channel)
+    if value is None:
+        spec = FEEDBACK_CHANNELS[channel]
+        value = vals.ZERO_VECTOR if spec.kind == "vector" else 0.0
+    if isinstance(value, bool):
+        value = Step(1.0 if value else 0.0)
+    if component is not None:
+        return float(value[component])
+    return value
+
+
+def _feedback_kind(props, input_kinds) -> tuple[str, ...]:
+    spec = FEEDBACK_CHANNELS.get(props.get("channel", ""))
+    if spec is None:
+        return ("scalar",)
+    if props.get("component"):
+        return ("scalar",)
+    return (spec.kind,)
+
+
+declare(NodeKind(
+    "Feedback", "Input",
+    "A feedback channel from the physics at the last tick (the loop closes through the "
+    "physics, never through a link). `component` picks x, y or z of a vector channel.",
+    outputs=(SocketDecl("value", "any"),),
+    properties=(
+        PropertyDecl("channel", "enum", "com_velocity", tuple(FEEDBACK_CHANNELS)),
+        PropertyDecl("component", "enum", "", ("",) + COMPONENTS),
+    ),
+    evaluate=_eval_feedback, output_kinds=_feedback_kind,
+))
+
+
+declare(NodeKind(
+    "Time", "Input", "The time the node is evaluated at (local time inside a Modulation).",
+    outputs=(SocketDecl("time", "scalar"),),
+    evaluate=lambda ev, t: t,
+))
+
+
+# -- the operation nodes of thesis 4.1.1 ------------------------------------------------------
+declare(NodeKind(
+    "Add", "Operation", "Adds any number of inputs (a scalar adds to every vector component).",
+    inputs=(SocketDecl("values", "any", variadic=True),),
+    outputs=(SocketDecl("value", "any"),),
+    evaluate=lambda ev, t: vals.add(ev.get_all(0, t)), output_kinds=_vector_if_any,
+))
+
+declare(NodeKind(
+    "Multiply", "Operation",
+    "Multiplies any number of inputs (a scalar scales a vector; vectors multiply per component).",
+    inputs=(SocketDecl("values", "any", variadic=True),),
+    outputs=(SocketDecl("value", "any"),),
+    evaluate=lambda ev, t: vals.multiply(ev.get_all(0, t)), output_kinds=_vector_if_any,
+))
+
+
+def modulation_phase(step: Step, t: float) -> float:
+    """How far through its step t is, 0..1; 0 for a step of zero or unbounded length."""
+    if not math.isfinite(step.start):
+        return 0.0  # before the first key: the trajectory's start
+    if not math.isfinite(step.end):
+        return 1.0  # after the last key: its end, held
+    if step.end <= step.start:
+        return 0.0
+    return min(max((t - step.start) / (step.end - step.start), 0.0), 1.0)
+
+
+def _eval_modulation(ev, t: float):
+    step = ev.get(0, t)
+    index = 1 if step.high else 2
+    if not ev.linked(index):
+        return vals.zero_like(ev.get(1, t))
+    phase = modulation_phase(step, t)
+    span = ev.input_span(index) or (0.0, 1.0)
+    return ev.get(index, span[0] + phase * (span[1] - span[0]))
+
+
+declare(NodeKind(
+    "Modulation", "Operation",
+    "For each high step the first input is played time-scaled to fit the step, for each low "
+    "step the second (or zero without one). An input's time range is the span of the "
+    "trajectories feeding it ([0, 1] if none).",
+    inputs=(SocketDecl("step", "step"), SocketDecl("first", "any"),
+            SocketDecl("second", "any", required=False)),
+    outputs=(SocketDecl("value", "any"),),
+    evaluate=_eval_modulation, output_kinds=_same_as_input(1),
+))
+
+
+def _eval_switch(ev, t: float):
+    step = ev.get(0, t)
+    if step.high:
+        return ev.get(1, t)
+    if ev.linked(2):
+        return ev.get(2, t)
+    return vals.zero_like(ev.get(1, t))
+
+
+declare(NodeKind(
+    "Switch", "Operation",
+    "The first input while the step is high, the second (or zero without one) while low.",
+    inputs=(SocketDecl("step", "step"), SocketDecl("first", "any"),
+            SocketDecl("second", "any", required=False)),
+    outputs=(SocketDecl("value", "any"),),
+    evaluate=_eval_switch, output_kinds=_same_as_input(1),
+))
+
+
+def _eval_not(ev, t: float) -> Step:
+    step = ev.get(0, t)
+    return Step(1.0 - step.level, step.start, step.end)
+
+
+declare(NodeKind(
+    "Not", "Operation", "Inverts a step (keeps its intervals): the other foot's stance.",
+    inputs=(SocketDecl("step", "step"),), outputs=(SocketDecl("step", "step"),),
+    evaluate=_eval_not,
+))
+
+
+# -- small math set: each is needed by the shipped walk, jump or their cost networks ---------
+declare(NodeKind(
+    "Subtract", "Math",
+    "a - b: the distance travelled (final minus initial COM) and SIMBICON's offsets.",
+    inputs=(SocketDecl("a", "any"), SocketDecl("b", "any")),
+    outputs=(SocketDecl("value", "any"),),
+    evaluate=lambda ev, t: vals.add([ev.get(0, t), vals.scale(ev.get(1, t), -1.0)]),
+    output_kinds=_vector_if_any,
+))
+
+
+def _abs(value):
+    value = vals.numeric(value)
+    if isinstance(value, tuple):
+        return (abs(value[0]), abs(value[1]), abs(value[2]))
+    return abs(value)
+
+
+declare(NodeKind(
+    "Abs", "Math", "|value| per component: torque and error magnitudes in cost networks.",
+    inputs=(SocketDecl("value", "any"),), outputs=(SocketDecl("value", "any"),),
+    evaluate=lambda ev, t: _abs(ev.get(0, t)), output_kinds=_same_as_first_input,
+))
+
+
+def _clamp(value, low: float, high: float):
+    value = vals.numeric(value)
+    if isinstance(value, tuple):
+        return tuple(min(max(v, low), high) for v in value)
+    return min(max(value, low), high)
+
+
+declare(NodeKind(
+    "Clamp", "Math",
+    "Limits a value to [low, high] per component: SIMBICON clamps its balance feedback.",
+    inputs=(SocketDecl("value", "any"),), outputs=(SocketDecl("value", "any"),),
+    properties=(PropertyDecl("low", "float", -1.0, exposable=True),
+                PropertyDecl("high", "float", 1.0, exposable=True)),
+    evaluate=lambda ev, t: _clamp(ev.get(0, t), ev.props["low"], ev.props["high"]),
+    output_kinds=_same_as_first_input,
+))
+
+
+def _combine(ev, t: float):
+    return tuple(float(vals.numeric(ev.get(i, t))) if ev.linked(i) else 0.0 for i in range(3))
+
+
+declare(NodeKind(
+    "CombineVector", "Math",
+    "Three scalars into a vector: separate foot trajectories into one effector position.",
+    inputs=(SocketDecl("x", "scalar", required=False), SocketDecl("y", "scalar", required=False),
+            SocketDecl("z", "scalar", required=False)),
+    outputs=(SocketDecl("vector", "vector"),),
+    evaluate=_combine,
+))
+
+
+def _separate(ev, t: float):
+    value = vals.numeric(ev.get(0, t))
+    return value if isinstance(value, tuple) else (value, value, value)
+
+
+declare(NodeKind(
+    "SeparateVector", "Math", "A vector's x, y and z as three scalars.",
+    inputs=(SocketDecl("vector", "vector"),),
+    outputs=(SocketDecl("x", "scalar"), SocketDecl("y", "scalar"), SocketDecl("z", "scalar")),
+    evaluate=_separate, extra={"multi_output": True},
+))
+
+
+# -- cost and objective networks (thesis 4.2) ------------------------------------------------
+def _eval_accumulate(ev, t: float):
+    value = vals.numeric(ev.get(0, t))
+    state = ev.state
+    net = ev.net
+    if t == net.time and state.get("time") != t:
+        state["sum"] = vals.add([state.get("sum", vals.zero_like(value)),
+                              vals.scale(value, net.dt)])
+        state["time"] = t
+    return state.get("sum", vals.zero_like(value))
+
+
+declare(NodeKind(
+    "Accumulate", "Cost", "The integral of the input over the run (sum of value x tick length).",
+    inputs=(SocketDecl("value", "any"),), outputs=(SocketDecl("value", "any"),),
+    evaluate=_eval_accumulate, output_kinds=_same_as_first_input, stateful=True,
+))
+
+
+def _eval_initial(ev, t: float):
+    if "value" not in ev.state:
+        ev.state["value"] = vals.numeric(ev.get(0, t))
+    return ev.state["value"]
+
+
+declare(NodeKind(
+    "Initial", "Cost", "The input's value at the first tick of the run, held.",
+    inputs=(SocketDecl("value", "any"),), outputs=(SocketDecl("value", "any"),),
+    evaluate=_eval_initial, output_kinds=_same_as_first_input, stateful=True,
+))
+
+
+def _eval_final(ev, t: float):
+    value = vals.numeric(ev.get(0, t))
+    ev.state["value"] = value
+    return value
+
+
+declare(NodeKind(
+    "Final", "Cost",
+    "The input's value at the latest tick: read at the end of a run it is the final value.",
+    inputs=(SocketDecl("value", "any"),), outputs=(SocketDecl("value", "any"),),
+    evaluate=_eval_final, output_kinds=_same_as_first_input, stateful=True,
+))
+
+COMPARISONS: dict[str, Callable[[float, float], bool]] = {
+    ">": lambda a, b: a > b, ">=": lambda a, b: a >= b,
+    "<": lambda a, b: a < b, "<=": lambda a, b: a <= b,
+}
+
+
+def _eval_compare(ev, t: float) -> Step:
+    a = float(vals.numeric(ev.get(0, t)))
+    b = float(vals.numeric(ev.get(1, t))) if ev.linked(1) else ev.props["threshold"]
+    level = 1.0 if COMPARISONS[ev.props["operation"]](a, b) else 0.0
+    state = ev.state
+    if state.get("level") != level:
+        state["level"], state["since"] = level, t
+    return Step(level, state["since"], math.inf)
+
+
+declare(NodeKind(
+    "Compare", "Cost",
+    "A step that is high while `a op b` (or `a op threshold`) holds: success tests.",
+    inputs=(SocketDecl("a", "scalar"), SocketDecl("b", "scalar", required=False)),
+    outputs=(SocketDecl("step", "step"),),
+    properties=(PropertyDecl("operation", "enum", ">", tuple(COMPARISONS)),
+                PropertyDecl("threshold", "float", 0.0, exposable=True)),
+    evaluate=_eval_compare, stateful=True,
+))
+
+
+# -- outputs ---------------------------------------------------------------------------------
+declare(NodeKind(
+    "ControlOutput", "Output",
+    "Routes its input to one or more control channels; each target has its own scale "
+    "(-1 mirrors: the right arm's angle inverted) and optional component.",
+    inputs=(SocketDecl("value", "any"),),
+    properties=(PropertyDecl("targets", "targets", (),
+                             doc="[{channel, target, component, scale}]"),),
+))
+
+declare(NodeKind(
+    "Result", "Output",
+    "A named value of a cost or objective network, read at the end of a run.",
+    inputs=(SocketDecl("value", "any"),),
+    properties=(PropertyDecl("name", "string", "cost"),),
+))
+
+
+# -- node groups -------------------------------------------------------------------------------
+declare(NodeKind(
+    "Group", "Group",
+    "An instance of a saved sub-network; its sockets are the group's interface.",
+    properties=(PropertyDecl("group", "string", ""),),
+))
+declare(NodeKind("GroupInput", "Group", "The group's inputs, inside the group."))
+declare(NodeKind("GroupOutput", "Group", "The group's outputs, inside the group."))
+
+GROUP_KINDS = ("Group", "GroupInput", "GroupOutput")
+
+
+def control_target_kind(target: dict) -> str:
+    """The socket kind a control target takes: a component makes a vector channel scalar."""
+    spec = CONTROL_CHANNELS[target["channel"]]
+    if target.get("component"):
+        return "scalar"
+    return spec.kind

@@ -1,0 +1,112 @@
+"""Exposed parameters: numbers inside node properties, read and written by a path.
+
+Paths: "value", "value[1]", "threshold", "splines[0].keys[2].value", "splines[0].keys[2].time",
+"splines[0].keys[2].handle_left[1]", "keys[1].time" (a step function key). The network gives
+and takes all exposed parameters as one flat vector: what the sampling search varies.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+
+from .errors import ParameterError
+
+_TOKEN = re.compile(r"([A-Za-z_]+)(?:\[(\d+)\])?")
+_KEY_FIELDS = {"time": 0, "value": 1}
+
+
+def _tokens(path: str) -> list[tuple[str, int | None]]:
+    parts = []
+    for piece in path.split("."):
+        match = _TOKEN.fullmatch(piece)
+        if match is None:
+            raise ParameterError(f"parameter path '{path}': cannot read '{piece}'")
+        parts.append((match.group(1), None if match.group(2) is None else int(match.group(2))))
+    return parts
+
+
+def read_parameter(node, path: str) -> float:
+    """The number at `path` in `node.properties`; ParameterError names node and path."""
+    try:
+        value = _walk(node.properties, _tokens(path))
+    except (KeyError, IndexError, TypeError, AttributeError) as error:
+        raise ParameterError(f"node '{node.id}': no parameter '{path}' ({error})") from None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f"node '{node.id}': parameter '{path}' is not a number")
+    return float(value)
+
+
+def _walk(root, tokens):
+    current = root
+    for position, (name, index) in enumerate(tokens):
+        current = _field(current, name, tokens[position - 1][0] if position else "")
+        if index is not None:
+            current = current[index]
+    return current
+
+
+def _field(current, name: str, parent: str):
+    if isinstance(current, dict):
+        return current[name]
+    if isinstance(current, (list, tuple)) and parent == "keys" and name in _KEY_FIELDS:
+        return current[_KEY_FIELDS[name]]  # a step function key: (time, level)
+    if dataclasses.is_dataclass(current):
+        if name == "keys" and hasattr(current, "keyframes"):
+            return current.keyframes
+        return getattr(current, name)
+    raise KeyError(name)
+
+
+def write_parameter(node, path: str, value: float) -> None:
+    """Set the number at `path` (splines are immutable: rebuilt with the new keyframe)."""
+    if not math.isfinite(value):
+        raise ParameterError(f"node '{node.id}': parameter '{path}' must be finite, got {value}")
+    read_parameter(node, path)
+    tokens = _tokens(path)
+    node.properties[tokens[0][0]] = _replace(node.properties[tokens[0][0]], tokens, 0, value)
+
+
+def _replace(current, tokens, position: int, value: float):
+    """A copy of `current` with the number at tokens[position:] replaced."""
+    name, index = tokens[position]
+    if index is not None:
+        items = list(current)
+        if position + 1 == len(tokens):
+            items[index] = value
+        else:
+            items[index] = _replace_child(items[index], tokens, position + 1, value, name)
+        return tuple(items) if isinstance(current, tuple) else items
+    if position + 1 == len(tokens):
+        return value
+    return _replace_child(current, tokens, position + 1, value, name)
+
+
+def _replace_child(current, tokens, position: int, value: float, parent: str):
+    name, index = tokens[position]
+    if isinstance(current, (list, tuple)) and parent == "keys" and name in _KEY_FIELDS:
+        items = list(current)
+        items[_KEY_FIELDS[name]] = value
+        return tuple(items) if isinstance(current, tuple) else items
+    if dataclasses.is_dataclass(current):
+        attribute = "keyframes" if name == "keys" and hasattr(current, "keyframes") else name
+        child = getattr(current, attribute)
+        if index is not None:
+            items = list(child)
+            items[index] = (value if position + 1 == len(tokens)
+                            else _replace_child(items[index], tokens, position + 1, value, name))
+            child = tuple(items)
+        elif position + 1 == len(tokens):
+            child = value
+        else:
+            child = _replace_child(child, tokens, position + 1, value, name)
+        updated = dataclasses.replace(current, **{attribute: child})
+        refresh = getattr(updated, "with_handles", None)
+        return refresh() if callable(refresh) and attribute == "keyframes" else updated
+    if isinstance(current, dict):
+        updated = dict(current)
+        updated[name] = (value if position + 1 == len(tokens)
+                         else _replace(current[name], tokens, position, value))
+        return updated
+    raise ParameterError(f"cannot set '{name}' inside {type(current).__name__}")

@@ -1,0 +1,239 @@
+"""Graph validation, node groups, exposed parameters and evaluation rules of node_tree."""
+
+from __future__ import annotations
+
+import pytest
+
+from node_tree.errors import (
+    CycleError,
+    GraphError,
+    MissingInputError,
+    ParameterError,
+    SocketKindError,
+    UnknownChannelError,
+)
+from node_tree.graph import Graph, Group
+from node_tree.kinds import KINDS
+from node_tree.network import ChannelKey, compile_graph, graph_with_parameters
+
+
+def constant_to(channel: str, value, **target) -> Graph:
+    g = Graph()
+    g.add("c", "Constant", value=value)
+    g.add("out", "ControlOutput", targets=[{"channel": channel, **target}])
+    g.link("c", "out")
+    return g
+
+
+def test_every_kind_is_declared_with_docs_and_unique_socket_names() -> None:
+    assert {"Trajectory", "SampledTrajectory", "StepFunction", "Constant", "Feedback", "Time",
+            "Add", "Multiply", "Modulation", "Switch", "Accumulate", "Initial", "Final",
+            "Compare", "ControlOutput", "Result", "Group"} <= set(KINDS)
+    for kind in KINDS.values():
+        assert kind.doc
+        names = [s.name for s in kind.inputs]
+        assert len(names) == len(set(names))
+
+
+def test_cycle_is_reported_with_its_nodes() -> None:
+    g = Graph()
+    g.add("a", "Add")
+    g.add("b", "Add")
+    g.add("c", "Constant", value=1.0)
+    g.link("c", "a.values")
+    g.link("a", "b.values")
+    g.link("b", "a.values")
+    with pytest.raises(CycleError) as error:
+        compile_graph(g)
+    assert set(error.value.nodes) == {"a", "b"}
+    assert "Feedback" in str(error.value)
+
+
+def test_step_input_rejects_a_scalar_source() -> None:
+    g = Graph()
+    g.add("c", "Constant", value=1.0)
+    g.add("r", "SampledTrajectory", samples=(0.0, 1.0))
+    g.add("sw", "Switch")
+    g.link("c", "sw.step")
+    g.link("r", "sw.first")
+    g.add("out", "ControlOutput", targets=[{"channel": "toe_heel_ratio"}])
+    g.link("sw", "out")
+    with pytest.raises(SocketKindError) as error:
+        compile_graph(g)
+    assert error.value.nodes == ("c", "sw") and error.value.sockets == ("value", "step")
+
+
+def test_missing_required_input_names_node_and_socket() -> None:
+    g = Graph()
+    g.add("m", "Modulation")
+    g.add("out", "ControlOutput", targets=[{"channel": "toe_heel_ratio"}])
+    g.link("m", "out")
+    with pytest.raises(MissingInputError) as error:
+        compile_graph(g)
+    assert error.value.nodes == ("m",) and error.value.sockets in (("step",), ("first",))
+
+
+def test_unknown_channels_are_typed_errors() -> None:
+    with pytest.raises(UnknownChannelError, match="warp_drive"):
+        compile_graph(constant_to("warp_drive", 1.0))
+    g = Graph()
+    g.add("f", "Feedback", channel="mood")
+    with pytest.raises(UnknownChannelError, match="mood"):
+        compile_graph(g)
+    with pytest.raises(GraphError, match="needs a target joint"):
+        compile_graph(constant_to("joint_angle", 1.0))
+
+
+def test_dangling_link_and_unknown_socket() -> None:
+    g = constant_to("toe_heel_ratio", 0.5)
+    g.link("c", "ghost.values")
+    with pytest.raises(GraphError, match="no node 'ghost'"):
+        compile_graph(g)
+    g = constant_to("toe_heel_ratio", 0.5)
+    g.link("c", "out.nonsense")
+    with pytest.raises(GraphError, match="no input 'nonsense'"):
+        compile_graph(g)
+
+
+def test_vector_cannot_drive_a_scalar_channel_but_a_component_can() -> None:
+    with pytest.raises(SocketKindError):
+        compile_graph(constant_to("toe_heel_ratio", [1.0, 2.0, 3.0]))
+    net = compile_graph(constant_to("desired_com_velocity", 1.2, component="x"))
+    assert net.evaluate(0.0) == {ChannelKey("desired_com_velocity", None, "x"): 1.2}
+
+
+def test_one_source_feeds_both_sides_with_mirroring() -> None:
+    g = Graph()
+    g.add("arm", "Constant", value=0.4)
+    g.add("out", "ControlOutput", targets=[
+        {"channel": "joint_angle", "target": "left_upper_arm", "component": "y"},
+        {"channel": "joint_angle", "target": "right_upper_arm", "component": "y", "scale": -1},
+    ])
+    g.link("arm", "out")
+    values = compile_graph(g).evaluate(0.0)
+    assert values[ChannelKey("joint_angle", "left_upper_arm", "y")] == 0.4
+    assert values[ChannelKey("joint_angle", "right_upper_arm", "y")] == -0.4
+
+
+def test_two_outputs_on_one_channel_is_an_error() -> None:
+    g = constant_to("toe_heel_ratio", 0.5)
+    g.add("c2", "Constant", value=0.2)
+    g.add("out2", "ControlOutput", targets=[{"channel": "toe_heel_ratio"}])
+    g.link("c2", "out2")
+    with pytest.raises(GraphError, match="driven by both"):
+        compile_graph(g)
+
+
+def test_vectors_and_scalars_mix_per_component() -> None:
+    g = Graph()
+    g.add("v", "Constant", value=[1.0, 2.0, 3.0])
+    g.add("s", "Constant", value=2.0)
+    g.add("sum", "Add")
+    g.add("prod", "Multiply")
+    for source in ("v", "s"):
+        g.link(source, "sum.values")
+        g.link(source, "prod.values")
+    g.add("o1", "ControlOutput", targets=[{"channel": "root_position"}])
+    g.add("o2", "ControlOutput", targets=[{"channel": "desired_com_velocity"}])
+    g.link("sum", "o1")
+    g.link("prod", "o2")
+    values = compile_graph(g).evaluate(0.0)
+    assert values[ChannelKey("root_position")] == (3.0, 4.0, 5.0)
+    assert values[ChannelKey("desired_com_velocity")] == (2.0, 4.0, 6.0)
+
+
+def leg_group() -> Group:
+    """A saved sub-network: swing height = lift x gain (one leg network, used for both legs)."""
+    inner = Graph()
+    inner.add("in", "GroupInput", interface=(("lift", "scalar"), ("gain", "scalar")))
+    inner.add("times", "Multiply")
+    inner.link("in.lift", "times.values")
+    inner.link("in.gain", "times.values")
+    inner.add("out", "GroupOutput", interface=(("height", "scalar"),))
+    inner.link("times", "out.height")
+    return Group("leg", inner, inputs=(("lift", "scalar"), ("gain", "scalar")),
+                 outputs=(("height", "scalar"),))
+
+
+def test_a_group_template_instantiated_twice() -> None:
+    g = Graph(groups={"leg": leg_group()})
+    g.add("lift", "Constant", value=0.1)
+    g.add("left gain", "Constant", value=1.0)
+    g.add("right gain", "Constant", value=2.0)
+    for side in ("left", "right"):
+        g.add(f"{side} leg", "Group", group="leg")
+        g.link("lift", f"{side} leg.lift")
+        g.link(f"{side} gain", f"{side} leg.gain")
+        g.add(f"{side} out", "ControlOutput", targets=[
+            {"channel": "effector_position", "target": f"{side}_foot", "component": "z"}])
+        g.link(f"{side} leg.height", f"{side} out")
+    net = compile_graph(g)
+    values = net.evaluate(0.0)
+    assert values[ChannelKey("effector_position", "left_foot", "z")] == pytest.approx(0.1)
+    assert values[ChannelKey("effector_position", "right_foot", "z")] == pytest.approx(0.2)
+    assert "left leg/times" in net.evaluators  # inner nodes keep a readable name
+    g.node("left leg").properties["group"] = "arm"
+    with pytest.raises(GraphError, match="no saved group 'arm'"):
+        compile_graph(g)
+
+
+def test_exposed_parameters_as_one_vector() -> None:
+    g = Graph()
+    g.add("gain", "Constant", value=0.3)
+    g.add("steps", "StepFunction", keys=((0.0, 1.0), (0.4, 0.0), (0.8, 1.0)))
+    g.add("ramp", "SampledTrajectory", samples=(0.0, 1.0), rate=1.0)
+    g.add("m", "Modulation")
+    g.link("steps", "m.step")
+    g.link("ramp", "m.first")
+    g.add("times", "Multiply")
+    g.link("m", "times.values")
+    g.link("gain", "times.values")
+    g.add("out", "ControlOutput", targets=[{"channel": "toe_heel_ratio"}])
+    g.link("times", "out")
+    g.expose("gain", "value", 0.0, 1.0)
+    g.expose("steps", "keys[1].time", 0.1, 0.7)
+    net = compile_graph(g)
+    assert net.parameter_vector() == [0.3, 0.4]
+    assert net.parameter_bounds() == [(0.0, 1.0), (0.1, 0.7)]
+    moved = net.with_parameters([0.5, 0.2])
+    assert moved.parameter_vector() == [0.5, 0.2]
+    assert moved.evaluate(0.1)[ChannelKey("toe_heel_ratio")] == pytest.approx(0.5 * 0.5)
+    assert g.node("gain").properties["value"] == 0.3  # the original graph is unchanged
+    with pytest.raises(ParameterError, match="expected 2"):
+        graph_with_parameters(g, [1.0])
+    g.expose("gain", "nothing[3]", 0.0, 1.0)
+    with pytest.raises(ParameterError, match="nothing"):
+        compile_graph(g)
+
+
+def test_cost_nodes_accumulate_and_hold() -> None:
+    g = Graph()
+    g.add("speed", "Feedback", channel="com_velocity", component="x")
+    g.add("total", "Accumulate")
+    g.link("speed", "total")
+    g.add("start", "Initial")
+    g.add("end", "Final")
+    g.add("x", "Feedback", channel="com_world_position", component="x")
+    g.link("x", "start")
+    g.link("x", "end")
+    g.add("moved", "Subtract")
+    g.link("end", "moved.a")
+    g.link("start", "moved.b")
+    g.add("fast", "Compare", operation=">", threshold=0.5)
+    g.link("speed", "fast.a")
+    for name, node in (("distance", "total"), ("moved", "moved")):
+        g.add(f"r {name}", "Result", name=name)
+        g.link(node, f"r {name}")
+    g.add("r fast", "Result", name="fast")
+    g.link("fast", "r fast")
+    net = compile_graph(g)
+    for tick in range(61):
+        net.evaluate(tick / 60, {"com_velocity": (1.0, 0.0, 0.0),
+                                 "com_world_position": (tick / 60, 0.0, 0.9)})
+    results = net.result_values()
+    assert results["distance"] == pytest.approx(1.0)
+    assert results["moved"] == pytest.approx(1.0)
+    assert results["fast"] == 1.0
+    net.reset()
+    net.evaluate(0.0, {"com_velocity": (0.0, 0.0, 0.0), "com_world_position": (5, 0, 0)})
+    assert net.result_values()["distance"] == 0.0

@@ -1,0 +1,130 @@
+"""The operation nodes of thesis 4.1.1 on hand-checked and property-based cases."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from node_tree.graph import Graph
+from node_tree.kinds import step_at
+from node_tree.network import ChannelKey, compile_graph
+from node_tree.values import Step
+
+OUT = ChannelKey("toe_heel_ratio")
+
+
+def network(step_keys, periodic, first=None, second=None, op="Modulation"):
+    """A step function and one or two ramps into a Modulation or Switch node."""
+    g = Graph()
+    g.add("step", "StepFunction", keys=tuple(step_keys), periodic=periodic)
+    g.add("op", op)
+    g.link("step", "op.step")
+    for name, samples in (("first", first), ("second", second)):
+        if samples is not None:
+            start, rate, values = samples
+            g.add(name, "SampledTrajectory", start=start, rate=rate, samples=tuple(values))
+            g.link(name, f"op.{name}")
+    g.add("out", "ControlOutput", targets=[{"channel": "toe_heel_ratio"}])
+    g.link("op", "out")
+    return compile_graph(g)
+
+
+RAMP = (10.0, 1.0, (0.0, 1.0))  # a ramp from 0 to 1 over [10, 11]: its own time range
+DOWN = (0.0, 0.5, (5.0, 3.0))  # from 5 to 3 over [0, 2]
+
+
+def value(net, t):
+    return net.evaluate(t)[OUT]
+
+
+def test_modulation_scales_the_first_input_into_each_high_step() -> None:
+    net = network([(0.0, 1.0), (2.0, 0.0), (3.0, 1.0)], True, first=RAMP)
+    # the high step [0, 2) plays the ramp's [10, 11] over 2 s; low steps give zero
+    assert value(net, 0.0) == pytest.approx(0.0)
+    assert value(net, 1.0) == pytest.approx(0.5)
+    assert value(net, 1.5) == pytest.approx(0.75)
+    assert value(net, 2.5) == 0.0
+    assert value(net, 3.0 + 1.0) == pytest.approx(0.5)  # next period, same phase
+    assert value(net, 30.0 + 1.9) == pytest.approx(0.95)
+
+
+def test_modulation_plays_the_second_input_in_low_steps() -> None:
+    net = network([(0.0, 1.0), (2.0, 0.0), (3.0, 1.0)], True, first=RAMP, second=DOWN)
+    assert value(net, 2.0) == pytest.approx(5.0)  # low step [2, 3) plays [0, 2] of DOWN
+    assert value(net, 2.5) == pytest.approx(4.0)
+    assert value(net, 1.0) == pytest.approx(0.5)
+
+
+def test_modulation_with_a_zero_length_step_is_finite() -> None:
+    net = network([(0.0, 1.0), (1.0, 1.0), (1.0 + 1e-12, 0.0), (2.0, 1.0)], True, first=RAMP)
+    for t in (0.0, 0.5, 1.0, 1.0 + 5e-13, 1.5, 2.0):
+        assert math.isfinite(value(net, t))
+
+
+def test_switch_picks_by_level_and_defaults_to_zero() -> None:
+    net = network([(0.0, 1.0), (2.0, 0.0), (3.0, 1.0)], True, first=DOWN, op="Switch")
+    assert value(net, 1.0) == pytest.approx(4.0)  # the first input at the node's own time
+    assert value(net, 2.5) == 0.0
+    both = network([(0.0, 0.0), (1.0, 1.0)], False, first=DOWN, second=RAMP, op="Switch")
+    assert value(both, 0.5) == pytest.approx(0.0)  # low: RAMP held before its start
+    assert value(both, 1.5) == pytest.approx(4.0 - 0.5)
+
+
+def test_step_boundaries_belong_to_the_step_that_starts() -> None:
+    keys = ((0.0, 1.0), (0.35, 0.0), (0.7, 1.0))
+    assert step_at(keys, True, 0.35) == Step(0.0, 0.35, 0.7)
+    assert step_at(keys, True, 0.35 - 1e-9).level == 1.0
+    after = step_at(keys, True, 0.7)
+    assert after.level == 1.0 and after.start == 0.7 and after.end == pytest.approx(1.05)
+    assert step_at(keys, False, -5.0) == Step(1.0, -math.inf, 0.35)
+    assert step_at(keys, False, 9.0) == Step(1.0, 0.7, math.inf)
+    # adjacent keys of the same level merge into one step, also across the period's seam
+    assert step_at(((0.0, 1.0), (0.2, 1.0), (0.5, 0.0), (0.8, 1.0)), True, 0.1) == Step(
+        1.0, 0.0, 0.5)
+    seam = step_at(((0.0, 1.0), (0.3, 0.0), (0.6, 1.0), (1.0, 1.0)), True, 0.7)
+    assert seam.level == 1.0 and seam.start == 0.6 and seam.end == pytest.approx(1.3)
+
+
+levels = st.lists(st.sampled_from([0.0, 1.0]), min_size=2, max_size=6)
+gaps = st.lists(st.floats(0.05, 2.0), min_size=6, max_size=6)
+
+
+@settings(max_examples=200, deadline=None)
+@given(levels, gaps, st.floats(-20.0, 20.0), st.booleans())
+def test_modulation_follows_the_definition(levels_, gaps_, t, periodic) -> None:
+    """At any time, the output is the first input at the step's phase (high) or zero (low)."""
+    times = [0.0]
+    for gap in gaps_[: len(levels_) - 1]:
+        times.append(times[-1] + gap)
+    keys = list(zip(times, levels_, strict=True))
+    net = network(keys, periodic, first=RAMP)
+    step = step_at(tuple(keys), periodic, t)
+    got = value(net, t)
+    if not step.high:
+        assert got == 0.0
+    else:
+        if math.isinf(step.start):
+            phase = 0.0
+        elif math.isinf(step.end):
+            phase = 1.0
+        else:
+            phase = (t - step.start) / (step.end - step.start)
+        assert step.start <= t < step.end or math.isinf(step.start)
+        assert got == pytest.approx(min(max(phase, 0.0), 1.0), abs=1e-9)
+
+
+@settings(max_examples=200, deadline=None)
+@given(levels, gaps, st.floats(-20.0, 20.0), st.booleans())
+def test_switch_follows_the_definition(levels_, gaps_, t, periodic) -> None:
+    times = [0.0]
+    for gap in gaps_[: len(levels_) - 1]:
+        times.append(times[-1] + gap)
+    keys = list(zip(times, levels_, strict=True))
+    net = network(keys, periodic, first=DOWN, second=RAMP, op="Switch")
+    high = step_at(tuple(keys), periodic, t).high
+    expected = (5.0 - 2.0 * min(max(t / 2.0, 0.0), 1.0)) if high else min(max(t - 10.0, 0.0),
+                                                                            1.0)
+    assert value(net, t) == pytest.approx(expected, abs=1e-9)

@@ -535,8 +535,14 @@ declare(NodeKind(
     "An instance of a saved sub-network; its sockets are the group's interface.",
     properties=(PropertyDecl("group", "string", ""),),
 ))
-declare(NodeKind("GroupInput", "Group", "The group's inputs, inside the group."))
-declare(NodeKind("GroupOutput", "Group", "The group's outputs, inside the group."))
+declare(NodeKind(
+    "GroupInput", "Group", "The group's inputs, inside the group.",
+    properties=(PropertyDecl("interface", "interface", (), doc="[(socket name, kind)]"),),
+))
+declare(NodeKind(
+    "GroupOutput", "Group", "The group's outputs, inside the group.",
+    properties=(PropertyDecl("interface", "interface", (), doc="[(socket name, kind)]"),),
+))
 
 GROUP_KINDS = ("Group", "GroupInput", "GroupOutput")
 

@@ -157,6 +157,7 @@ class Character:
                     torque_limit=joint.torque_limit * factor**4,
                     kp=joint.kp * factor**4,
                     kd=None if joint.kd is None else joint.kd * factor**4,
+                    armature=joint.armature * inertia_scale,
                 )
             geoms = tuple(replace(g, size=s(g.size), pos=s(g.pos)) for g in body.geoms)
             bodies.append(

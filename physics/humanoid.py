@@ -10,6 +10,7 @@ stands upright with its arms hanging, every body frame aligned with the world.
 from __future__ import annotations
 
 from .character import Body, Character, Geom, Joint, Vec3, box_inertia
+from .errors import ModelError
 
 # Winter Table 4.1: segment mass / total body mass.
 WINTER_MASS_FRACTION = {
@@ -152,9 +153,12 @@ def _parents_first(bodies: list[Body]) -> tuple[Body, ...]:
     placed: set[str | None] = {None}
     pending = list(bodies)
     while pending:
-        for body in list(pending):
-            if body.parent in placed:
-                ordered.append(body)
-                placed.add(body.name)
-                pending.remove(body)
+        ready = [body for body in pending if body.parent in placed]
+        if not ready:
+            names = ", ".join(f"{b.name} (parent {b.parent})" for b in pending)
+            raise ModelError(f"bodies whose parent is never declared: {names}")
+        for body in ready:
+            ordered.append(body)
+            placed.add(body.name)
+            pending.remove(body)
     return tuple(ordered)

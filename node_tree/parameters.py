@@ -102,8 +102,11 @@ def _replace_child(current, tokens, position: int, value: float, parent: str):
         else:
             child = _replace_child(child, tokens, position + 1, value, name)
         updated = dataclasses.replace(current, **{attribute: child})
-        refresh = getattr(updated, "with_handles", None)
-        return refresh() if callable(refresh) and attribute == "keyframes" else updated
+        if attribute == "keyframes":
+            from .spline import with_recalculated_handles
+
+            updated = with_recalculated_handles(updated)  # auto handles follow the keys
+        return updated
     if isinstance(current, dict):
         updated = dict(current)
         updated[name] = (value if position + 1 == len(tokens)

@@ -110,7 +110,7 @@ def assert_same_character(a: Character, b: Character, mass_rel: float = 1e-9) ->
         for u, v in zip(x.joint.axes, y.joint.axes, strict=True):
             assert np.asarray(v) == pytest.approx(np.asarray(u) / np.linalg.norm(u), abs=1e-9)
         assert y.joint.anchor == pytest.approx(x.joint.anchor, rel=INERTIA_REL, abs=POS_TOL)
-        assert y.joint.armature == pytest.approx(x.joint.armature, rel=INERTIA_REL)  # MJCF keeps ~6 digits
+        assert y.joint.armature == pytest.approx(x.joint.armature, rel=INERTIA_REL)
         close(y.joint.limits, x.joint.limits, POS_TOL, INERTIA_REL)
 
 

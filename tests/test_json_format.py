@@ -1,0 +1,728 @@
+"""The controller file format: exact round trips, the generated schema, errors with JSON paths,
+robustness against corrupted files, and migration of version-1 files."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from jsonschema import Draft202012Validator
+
+from node_tree import json_format as jf
+from node_tree.errors import FormatError
+from node_tree.graph import Graph, Group
+from node_tree.kinds import KINDS
+from node_tree.network import compile_graph
+from node_tree.spline import (
+    CYCLE_MODES,
+    EASINGS,
+    EXTRAPOLATIONS,
+    HANDLE_TYPES,
+    INTERPOLATIONS,
+    CyclesModifier,
+    Keyframe,
+    Spline,
+    with_recalculated_handles,
+)
+
+SETTINGS = settings(max_examples=120, deadline=None,
+                    suppress_health_check=[HealthCheck.too_slow])
+
+
+# -- a controller that uses every node kind ---------------------------------------------------
+def leg_group() -> Group:
+    """Swing height = clamp(lift x gain): one leg network, instantiated for both legs."""
+    inner = Graph()
+    inner.add("in", "GroupInput", interface=(("lift", "scalar"), ("gain", "scalar")))
+    inner.add("times", "Multiply")
+    inner.add("limit", "Clamp", low=0.0, high=0.25)
+    inner.add("out", "GroupOutput", interface=(("height", "scalar"),))
+    inner.link("in.lift", "times.values")
+    inner.link("in.gain", "times.values")
+    inner.link("times", "limit.value")
+    inner.link("limit", "out.height")
+    return Group("leg", inner, inputs=(("lift", "scalar"), ("gain", "scalar")),
+                 outputs=(("height", "scalar"),), description="one leg's swing height")
+
+
+def hip_spline() -> Spline:
+    """BEZIER keys with Blender's auto-clamped and vector handles, repeated with offset."""
+    keys = (Keyframe(0.0, 0.0), Keyframe(0.25, 0.6),
+            Keyframe(0.5, 0.1, handle_left_type="VECTOR", handle_right_type="VECTOR"),
+            Keyframe(1.0, 0.2))
+    return with_recalculated_handles(
+        Spline(keys, "LINEAR", CyclesModifier("REPEAT_OFFSET", "REPEAT_OFFSET")))
+
+
+def foot_splines() -> tuple[Spline, Spline, Spline]:
+    """LINEAR, CONSTANT and hand-set FREE/ALIGNED BEZIER keys; a counted mirror cycle."""
+    x = Spline((Keyframe(0.0, 0.1, "LINEAR"), Keyframe(0.4, 0.3, "LINEAR"),
+                Keyframe(1.0, 0.1, "LINEAR")), "LINEAR", CyclesModifier("MIRROR", "REPEAT", 0, 2))
+    y = Spline((Keyframe(0.0, 0.0, "CONSTANT"), Keyframe(0.5, 0.05, "CONSTANT"),
+                Keyframe(1.0, 0.0, "CONSTANT")))
+    z = Spline((Keyframe(0.0, 0.0, "BEZIER", (-0.1, 0.0), (0.1, 0.2), "FREE", "FREE"),
+                Keyframe(0.6, 0.15, "BEZIER", (0.5, 0.2), (0.7, 0.1), "ALIGNED", "ALIGNED",
+                         easing="EASE_IN"),
+                Keyframe(1.0, 0.0, "LINEAR")),
+               "CONSTANT", CyclesModifier("REPEAT", "REPEAT"), auto_smoothing="NONE")
+    return x, y, z
+
+
+def rich_graph() -> Graph:
+    g = Graph(name="every kind", description="walk-like controller using every node kind",
+              groups={"leg": leg_group()})
+    g.add("stance", "StepFunction", label="left stance",
+          keys=((0.0, 1.0), (0.5, 0.0), (1.0, 1.0)), periodic=True)
+    g.add("swing", "Not")
+    g.link("stance", "swing")
+    g.add("hip", "Trajectory", splines=(hip_spline(),))
+    g.add("foot", "Trajectory", splines=foot_splines())
+    g.add("lean", "SampledTrajectory", start=0.1, rate=30.0, cyclic=True,
+          samples=tuple(0.05 * math.sin(i / 2.0) for i in range(12)))
+    g.add("mocap", "SampledTrajectory", rate=10.0,
+          samples=tuple((0.1 * i, -0.02 * i, 0.3 / (i + 1)) for i in range(5)))
+    g.add("gain", "Constant", value=0.3)
+    g.add("offset", "Constant", value=(0.1, -0.2, 0.05))
+    g.add("clock", "Time")
+    g.add("com vel", "Feedback", channel="com_velocity")
+    g.add("com vel x", "Feedback", channel="com_velocity", component="x")
+    g.add("torque", "Feedback", channel="total_torque")
+    g.add("height", "Feedback", channel="root_height")
+    g.add("com", "Feedback", channel="com_world_position")
+    g.add("hip phase", "Modulation")
+    g.link("stance", "hip phase.step")
+    g.link("hip", "hip phase.first")
+    g.link("lean", "hip phase.second")
+    g.add("foot path", "Switch")
+    g.link("swing", "foot path.step")
+    g.link("foot", "foot path.first")
+    g.link("mocap", "foot path.second")
+    g.add("sum", "Add")
+    for source in ("foot path", "offset", "com vel"):
+        g.link(source, "sum.values")
+    g.add("scaled", "Multiply")
+    g.link("sum", "scaled.values")
+    g.link("gain", "scaled.values")
+    g.add("error", "Subtract")
+    g.link("scaled", "error.a")
+    g.link("com vel", "error.b")
+    g.add("speed", "Abs")
+    g.link("com vel x", "speed")
+    g.add("limited", "Clamp", low=-0.5, high=0.5)
+    g.link("hip phase", "limited")
+    g.add("parts", "SeparateVector")
+    g.link("error", "parts")
+    g.add("combined", "CombineVector")
+    g.link("limited", "combined.x")
+    g.link("speed", "combined.y")
+    g.link("clock", "combined.z")
+    g.add("left leg", "Group", group="leg")
+    g.link("parts.z", "left leg.lift")
+    g.link("gain", "left leg.gain")
+    g.add("right leg", "Group", group="leg")
+    g.link("parts.x", "right leg.lift")
+    g.link("speed", "right leg.gain")
+    g.add("effort", "Accumulate")
+    g.link("torque", "effort")
+    g.add("start", "Initial")
+    g.link("com", "start")
+    g.add("end", "Final")
+    g.link("com", "end")
+    g.add("travel", "Subtract")
+    g.link("end", "travel.a")
+    g.link("start", "travel.b")
+    g.add("travel parts", "SeparateVector")
+    g.link("travel", "travel parts")
+    g.add("upright", "Compare", operation=">", threshold=0.8)
+    g.link("height", "upright.a")
+    g.add("faster", "Compare", operation="<=")
+    g.link("speed", "faster.a")
+    g.link("clock", "faster.b")
+    g.add("effort result", "Result", name="effort")
+    g.link("effort", "effort result")
+    g.add("distance", "Result", name="distance")
+    g.link("travel parts.x", "distance")
+    outputs = {
+        "stance out": ("stance", ({"channel": "stance_state"},)),
+        "balance out": ("upright", ({"channel": "balance"},)),
+        "hip out": ("limited", (
+            {"channel": "joint_angle", "target": "right_thigh", "component": "y", "scale": -1.0},
+            {"channel": "joint_angle", "target": "left_thigh", "component": "y"})),
+        "foot out": ("combined", ({"channel": "effector_position", "target": "left_foot",
+                                   "scale": (1.0, -1.0, 1.0)},)),
+        "leg out": ("left leg.height", ({"channel": "effector_position",
+                                         "target": "right_foot", "component": "z"},)),
+        "stiffness out": ("right leg.height", ({"channel": "stiffness"},)),
+        "desired out": ("error", ({"channel": "desired_com_velocity", "scale": 0.5},)),
+        "gravity out": ("faster", ({"channel": "gravity_compensation",
+                                    "target": "left_thigh"},)),
+    }
+    for node_id, (source, targets) in outputs.items():
+        full = tuple({"target": None, "component": None, "scale": 1.0, **t} for t in targets)
+        g.add(node_id, "ControlOutput", targets=full)
+        g.link(source, node_id)
+    g.expose("gain", "value", 0.0, 1.0)
+    g.expose("offset", "value[1]", -0.5, 0.5)
+    g.expose("limited", "high", 0.2, 1.0)
+    g.expose("stance", "keys[1].time", 0.3, 0.7)
+    g.expose("hip", "splines[0].keys[1].value", 0.0, 1.0)
+    return g
+
+
+def feedback(tick: int) -> dict:
+    """Feedback that changes every tick, as the physics' would."""
+    s = math.sin(0.37 * tick)
+    return {"com_velocity": (0.8 + 0.3 * s, -0.1 * s, 0.05 * math.cos(tick)),
+            "total_torque": 40.0 + 7.0 * s, "root_height": 0.9 - 0.15 * abs(s),
+            "com_world_position": (0.01 * tick, 0.002 * s, 0.95)}
+
+
+def run(graph: Graph, ticks: int = 200) -> list:
+    net = compile_graph(graph)
+    trace = []
+    for tick in range(ticks):
+        trace.append(net.evaluate(tick / 60.0 + 0.013 * (tick % 3), feedback(tick)))
+        trace.append(net.result_values())
+    return trace
+
+
+def exact(trace: list) -> list:
+    """Values by repr, so equality means the same bits (and NaN equals NaN)."""
+    return [sorted((str(k), repr(v)) for k, v in step.items()) for step in trace]
+
+
+GRAPH = rich_graph()
+TEXT = jf.dumps(GRAPH)
+DOC = json.loads(TEXT)
+SCHEMA = json.loads(jf.SCHEMA_PATH.read_text(encoding="utf-8"))
+VALIDATOR = Draft202012Validator(SCHEMA)
+
+
+def node_index(doc: dict, node_id: str) -> int:
+    return next(i for i, n in enumerate(doc["nodes"]) if n["id"] == node_id)
+
+
+def read_error(doc_or_text) -> FormatError:
+    text = doc_or_text if isinstance(doc_or_text, str) else json.dumps(doc_or_text)
+    with pytest.raises(FormatError) as error:
+        jf.loads(text)
+    assert error.value.path.startswith("$")
+    return error.value
+
+
+# -- round trip --------------------------------------------------------------------------------
+def test_the_graph_uses_every_node_kind() -> None:
+    used = {n.kind for n in GRAPH.nodes} | {
+        n.kind for group in GRAPH.groups.values() for n in group.graph.nodes}
+    assert used == set(KINDS)
+    compile_graph(GRAPH)
+    kinds = {k.interpolation for n in GRAPH.nodes if n.kind == "Trajectory"
+             for s in n.properties["splines"] for k in s.keyframes}
+    assert kinds == {"BEZIER", "LINEAR", "CONSTANT"}
+
+
+def test_round_trip_is_equal_and_evaluates_to_the_same_bits(tmp_path) -> None:
+    loaded = jf.loads(TEXT)
+    assert loaded == GRAPH
+    assert jf.dumps(loaded) == TEXT
+    jf.save(GRAPH, tmp_path / "walk.json")
+    assert jf.load(tmp_path / "walk.json") == GRAPH
+    original, again = run(GRAPH), run(loaded)
+    assert exact(original) == exact(again)
+    assert original == again
+    # the trace is not trivial: outputs move over time and with feedback
+    foot = {repr(step[next(k for k in step if str(k) == "effector_position[left_foot]")])
+            for step in original[::2]}
+    assert len(foot) > 100
+
+
+def test_file_text_is_stable_and_readable() -> None:
+    assert TEXT.startswith('{\n  "schema_version": 2,\n  "name": "every kind",')
+    assert TEXT.endswith("}\n")
+    assert '"handle_left": [' in TEXT and '"from": ["stance", "step"]' in TEXT
+    assert list(DOC["groups"]) == sorted(DOC["groups"])
+    assert [n["id"] for n in DOC["nodes"]] == [n.id for n in GRAPH.nodes]
+    # handles computed in float32 are written exactly (repr), not rounded for display
+    handle = GRAPH.node("hip").properties["splines"][0].keyframes[1].handle_right[1]
+    assert repr(handle) in TEXT and len(repr(handle)) > 8
+
+
+def test_normalised_makes_any_authoring_style_round_trip() -> None:
+    g = Graph()
+    g.add("c", "Constant", value=[1.0, 2.0, 3.0])
+    g.add("out", "ControlOutput", targets=[{"channel": "desired_com_velocity",
+                                            "scale": [1, -1, 1]}])
+    g.link("c", "out")
+    loaded = jf.loads(jf.dumps(g))
+    assert loaded != g  # lists and partial targets become tuples and full targets
+    assert loaded == jf.normalised(g)
+    assert loaded.node("out").properties["targets"][0] == {
+        "channel": "desired_com_velocity", "target": None, "component": None,
+        "scale": (1.0, -1.0, 1.0)}
+    assert exact(run(g, 5)) == exact(run(loaded, 5))
+
+
+finite = st.floats(-1e6, 1e6, allow_nan=False, width=32)
+
+
+@st.composite
+def splines(draw) -> Spline:
+    times = sorted(draw(st.sets(st.floats(-100, 100, width=32), min_size=1, max_size=5)))
+    keys = []
+    for time in times:
+        keys.append(Keyframe(
+            time, draw(finite), draw(st.sampled_from(INTERPOLATIONS)),
+            (time - draw(st.floats(0, 2, width=32)), draw(finite)),
+            (time + draw(st.floats(0, 2, width=32)), draw(finite)),
+            draw(st.sampled_from(HANDLE_TYPES)), draw(st.sampled_from(HANDLE_TYPES)),
+            draw(st.sampled_from(EASINGS))))
+    cycles = draw(st.none() | st.builds(
+        CyclesModifier, st.sampled_from(CYCLE_MODES), st.sampled_from(CYCLE_MODES),
+        st.integers(0, 3), st.integers(0, 3)))
+    return Spline(tuple(keys), draw(st.sampled_from(EXTRAPOLATIONS)), cycles,
+                  draw(st.sampled_from(("NONE", "CONT_ACCEL"))))
+
+
+@SETTINGS
+@given(st.lists(splines(), min_size=1, max_size=3).filter(lambda s: len(s) != 2),
+       st.lists(st.floats(allow_nan=False, allow_infinity=False), min_size=1, max_size=6),
+       st.floats(0.01, 1000), st.floats(allow_nan=False, allow_infinity=False))
+def test_random_controllers_round_trip_exactly_and_match_the_schema(
+        curves, samples, rate, constant) -> None:
+    g = Graph(name="random")
+    g.add("curve", "Trajectory", splines=tuple(curves))
+    g.add("samples", "SampledTrajectory", samples=tuple(samples), rate=rate)
+    g.add("constant", "Constant", value=constant)
+    g.add("sum", "Add")
+    for source in ("curve", "samples", "constant"):
+        g.link(source, "sum.values")
+    channel = "desired_com_velocity" if len(curves) == 3 else "toe_heel_ratio"
+    g.add("out", "ControlOutput", targets=({"channel": channel, "target": None,
+                                            "component": None, "scale": 1.0},))
+    g.link("sum", "out")
+    text = jf.dumps(g)
+    VALIDATOR.validate(json.loads(text))
+    loaded = jf.loads(text)
+    assert loaded == g
+    net, again = compile_graph(g), compile_graph(loaded)
+    for tick in range(20):
+        t = -5.0 + tick * 0.7
+        assert repr(net.evaluate(t)) == repr(again.evaluate(t))
+
+
+# -- the schema --------------------------------------------------------------------------------
+def test_shipped_schema_is_the_generated_one() -> None:
+    assert SCHEMA == jf.controller_schema()
+    assert jf.SCHEMA_PATH.read_text(encoding="utf-8") == jf.schema_text()
+    Draft202012Validator.check_schema(SCHEMA)
+    assert jf._main(["--check-schema"]) == 0
+
+
+def test_schema_covers_every_kind_and_every_property_type() -> None:
+    for name, kind in KINDS.items():
+        properties = SCHEMA["$defs"][f"properties.{name}"]
+        assert properties["required"] == [p.name for p in kind.properties]
+        for decl in kind.properties:
+            assert decl.type in jf.PROPERTY_TYPES
+    # the spline field tables follow the spline dataclasses
+    assert [f.name for f in jf.KEYFRAME_FIELDS] == [f.name for f in dataclasses.fields(Keyframe)]
+    assert [f.name for f in jf.CYCLES_FIELDS] == [
+        f.name for f in dataclasses.fields(CyclesModifier)]
+    assert list(jf.SPLINE_FIELDS) == [f.name for f in dataclasses.fields(Spline)]
+
+
+def test_written_files_validate_against_the_schema(tmp_path) -> None:
+    VALIDATOR.validate(DOC)
+    g = Graph(groups={"leg": leg_group()})
+    g.add("lift", "Constant", value=0.1)
+    g.add("leg", "Group", group="leg")
+    g.link("lift", "leg.lift")
+    g.link("lift", "leg.gain")
+    g.add("out", "ControlOutput", targets=[{"channel": "toe_heel_ratio"}])
+    g.link("leg.height", "out")
+    jf.save(g, tmp_path / "leg.json")
+    VALIDATOR.validate(json.loads((tmp_path / "leg.json").read_text()))
+    VALIDATOR.validate(json.loads(jf.dumps(Graph())))
+
+
+def _bad_kind(doc):
+    doc["nodes"][0]["kind"] = "Teleport"
+
+
+def _bad_constant(doc):
+    doc["nodes"][node_index(doc, "gain")]["properties"]["value"] = "0.3"
+
+
+def _bad_channel(doc):
+    doc["nodes"][node_index(doc, "torque")]["properties"]["channel"] = "mood"
+
+
+def _missing_label(doc):
+    del doc["nodes"][1]["label"]
+
+
+def _extra_property(doc):
+    doc["nodes"][node_index(doc, "clock")]["properties"]["speed"] = 2.0
+
+
+def _bad_interpolation(doc):
+    doc["nodes"][node_index(doc, "hip")]["properties"]["splines"][0]["keyframes"][0][
+        "interpolation"] = "CUBIC"
+
+
+def _too_new(doc):
+    doc["schema_version"] = 3
+
+
+def _bad_step_level(doc):
+    doc["nodes"][node_index(doc, "stance")]["properties"]["keys"][0][1] = 0.5
+
+
+def _short_vector(doc):
+    doc["nodes"][node_index(doc, "offset")]["properties"]["value"] = [0.1, 0.2]
+
+
+def _bad_link(doc):
+    doc["links"][0]["to"] = ["swing"]
+
+
+@pytest.mark.parametrize("corrupt", [_bad_kind, _bad_constant, _bad_channel, _missing_label,
+                                     _extra_property, _bad_interpolation, _too_new,
+                                     _bad_step_level, _short_vector, _bad_link])
+def test_schema_and_reader_reject_bad_documents(corrupt) -> None:
+    doc = copy.deepcopy(DOC)
+    corrupt(doc)
+    assert not VALIDATOR.is_valid(doc)
+    read_error(doc)
+
+
+# -- errors name the JSON path of the first problem -------------------------------------------
+def _keyframes(doc, node="foot"):
+    return doc["nodes"][node_index(doc, node)]["properties"]["splines"][0]["keyframes"]
+
+
+FOOT = node_index(DOC, "foot")
+STANCE = node_index(DOC, "stance")
+GAIN = node_index(DOC, "gain")
+
+
+def _set(path_in_doc, value):
+    def corrupt(doc):
+        *parents, last = path_in_doc
+        target = doc
+        for key in parents:
+            target = target[key]
+        target[last] = value
+    return corrupt
+
+
+ERRORS = [
+    (_set(("nodes", FOOT, "properties", "splines", 0, "keyframes", 1, "time"), "0.4"),
+     f"$.nodes[{FOOT}].properties.splines[0].keyframes[1].time", "expected a number"),
+    (lambda d: d["nodes"][3].pop("label"), "$.nodes[3].label", "missing field"),
+    (_set(("nodes", 2, "kind"), "Teleport"), "$.nodes[2].kind", "unknown node kind"),
+    (_set(("nodes", 2, "properties", "colour"), "red"), "$.nodes[2].properties.colour",
+     "has no property"),
+    (_set(("nodes", node_index(DOC, "torque"), "properties", "channel"), "mood"),
+     f"$.nodes[{node_index(DOC, 'torque')}].properties.channel", "expected one of"),
+    (_set(("nodes", GAIN, "properties", "value"), float("nan")),
+     f"$.nodes[{GAIN}].properties.value", "finite"),
+    (_set(("nodes", GAIN, "properties", "value"), 1e400),
+     f"$.nodes[{GAIN}].properties.value", "finite"),
+    (_set(("links", 2, "to", 0), "ghost"), "$.links[2].to", "dangling"),
+    (_set(("nodes", 5, "id"), DOC["nodes"][1]["id"]), "$.nodes[5].id", "used twice"),
+    (_set(("links", 0, "to", 1), "nonsense"), "$.links[0].to[1]", "no input 'nonsense'"),
+    (_set(("links", 0, "from", 1), "nonsense"), "$.links[0].from[1]", "no output"),
+    (_set(("nodes", STANCE, "properties", "keys", 2, 0), 0.25),
+     f"$.nodes[{STANCE}].properties.keys[2][0]", "increase"),
+    (_set(("nodes", FOOT, "properties", "splines", 0, "keyframes", 2, "time"), 0.4),
+     f"$.nodes[{FOOT}].properties.splines[0].keyframes[2].time", "increase strictly"),
+    (_set(("nodes", FOOT, "properties", "splines", 0, "cycles", "cycles_after"), -1),
+     f"$.nodes[{FOOT}].properties.splines[0].cycles.cycles_after", ">= 0"),
+    (_set(("nodes", FOOT, "properties", "splines", 0, "keyframes", 0, "handle_left", 1),
+          1e39), f"$.nodes[{FOOT}].properties.splines[0].keyframes[0].handle_left[1]",
+     "float32"),
+    (lambda d: d["links"].pop(next(i for i, k in enumerate(d["links"])
+                                   if k["to"] == ["hip phase", "first"])),
+     f"$.nodes[{node_index(DOC, 'hip phase')}]", "not linked"),
+    (_set(("nodes", node_index(DOC, "hip out"), "properties", "targets", 1, "target"), None),
+     f"$.nodes[{node_index(DOC, 'hip out')}].properties.targets[1]", "needs a target"),
+    (_set(("nodes", node_index(DOC, "left leg"), "properties", "group"), "arm"),
+     f"$.nodes[{node_index(DOC, 'left leg')}].properties.group", "no saved group 'arm'"),
+    (_set(("exposed", 3, "path"), "keys[9].time"), "$.exposed[3].path", "no parameter"),
+    (_set(("exposed", 0, "low"), 2.0), "$.exposed[0].high", "below low"),
+    (_set(("groups", "leg", "links", 2, "to", 1), "nonsense"), "$.groups.leg.links[2].to[1]",
+     "no input"),
+    (_set(("groups", "leg", "nodes", 1, "kind"), "Group"), "$.groups.leg.nodes[1].properties.group",
+     "missing property 'group'"),
+    (lambda d: d["groups"]["leg"]["nodes"][1].update(kind="Group", properties={"group": "leg"}),
+     "$.groups.leg.nodes[1].properties.group", "contains itself"),
+    (_set(("nodes", node_index(DOC, "stance out"), "properties", "targets", 0, "channel"),
+          "balance"), f"$.nodes[{node_index(DOC, 'balance out')}]", "driven by both"),
+    (_set(("schema_version",), 3), "$.schema_version", "newer"),
+    (_set(("schema_version",), "2"), "$.schema_version", "whole number"),
+    (lambda d: d.pop("exposed"), "$.exposed", "missing field"),
+    (_set(("nodes", 0, "properties", "keys"), [[0.0, True]]),
+     "$.nodes[0].properties.keys[0][1]", "expected a number"),
+    (_set(("nodes", node_index(DOC, "mocap"), "properties", "samples", 3), 0.5),
+     f"$.nodes[{node_index(DOC, 'mocap')}].properties.samples[3]", "all numbers or all"),
+]
+
+
+@pytest.mark.parametrize(("corrupt", "path", "message"), ERRORS)
+def test_errors_name_the_json_path(corrupt, path, message) -> None:
+    doc = copy.deepcopy(DOC)
+    corrupt(doc)
+    error = read_error(doc)
+    assert error.path == path, str(error)
+    assert message in str(error)
+
+
+def test_a_cycle_names_a_link_on_it() -> None:
+    doc = copy.deepcopy(DOC)
+    doc["links"].append({"from": ["scaled", "value"], "to": ["sum", "values"]})
+    error = read_error(doc)
+    assert "cycle" in str(error)
+    index = int(error.path.removeprefix("$.links[").removesuffix("]"))
+    link = doc["links"][index]
+    assert {link["from"][0], link["to"][0]} <= {"sum", "scaled"}
+
+
+def test_invalid_json_text_names_line_and_column() -> None:
+    error = read_error(TEXT.replace('"name": "every kind",', '"name": "every kind"', 1))
+    assert error.path == "$" and "line 4, column 3" in str(error)
+    for text in ("", "[]", "null", "{", '{"schema_version": 2, "schema_version": 2}',
+                 "[" * 100_000, "1" * 5000, "NaN"):
+        read_error(text)
+    with pytest.raises(FormatError) as error:
+        jf.loads(b"\xff\xfe\x00")  # not UTF-8 (nor UTF-16)
+    assert error.value.path == "$"
+
+
+def test_duplicate_keys_are_an_error() -> None:
+    text = TEXT.replace('"label": "left stance",', '"label": "left stance", "label": "x",', 1)
+    assert read_error(text).path == f"$.nodes[{STANCE}].label"
+
+
+def test_loads_without_validation_reads_an_unrunnable_graph() -> None:
+    doc = copy.deepcopy(DOC)
+    doc["links"] = []
+    graph = jf.loads(json.dumps(doc), validate=False)
+    assert len(graph.nodes) == len(GRAPH.nodes)
+    assert "not linked" in str(read_error(doc))
+
+
+def test_save_keeps_the_old_file_when_writing_fails(tmp_path) -> None:
+    path = tmp_path / "walk.json"
+    jf.save(GRAPH, path)
+    bad = GRAPH.copy()
+    bad.node("gain").properties["value"] = math.inf
+    with pytest.raises(FormatError) as error:
+        jf.save(bad, path)
+    assert error.value.path == f"$.nodes[{GAIN}].properties.value"
+    assert path.read_text() == TEXT
+    assert [p.name for p in tmp_path.iterdir()] == ["walk.json"]
+
+
+# -- corrupted files always give a FormatError -------------------------------------------------
+def locations(value, here=()) -> list[tuple]:
+    """Every position in a JSON document, as key/index tuples (the root is ())."""
+    found = [here]
+    if isinstance(value, dict):
+        for key, item in value.items():
+            found += locations(item, here + (key,))
+    elif isinstance(value, list):
+        for index, item in enumerate(value):
+            found += locations(item, here + (index,))
+    return found
+
+
+LOCATIONS = locations(DOC)
+
+
+def at(doc, location):
+    for key in location:
+        doc = doc[key]
+    return doc
+
+
+def json_type(value) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "bool"
+    return {int: "number", float: "number", str: "string", list: "array",
+            dict: "object"}[type(value)]
+
+
+# a value of another JSON type never fits where the format has one fixed type; null and
+# strings are left out where the format allows both (a target, a component, the cycles)
+REPLACEMENTS = {
+    "null": [1.5, True, [], {}], "bool": [1.5, "x", [], {}], "number": ["x", True, [], {}],
+    "string": [1.5, False, [], {}], "array": ["x", True, {}], "object": ["x", 1.5, True, []],
+}
+json_values = st.recursive(
+    st.none() | st.booleans() | st.floats() | st.integers() | st.text(max_size=6),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=4), inner,
+                                                                max_size=3),
+    max_leaves=6)
+
+
+@SETTINGS
+@given(st.data())
+def test_deleting_any_key_is_an_error(data) -> None:
+    doc = copy.deepcopy(DOC)
+    parent = data.draw(st.sampled_from(
+        [loc for loc in LOCATIONS if isinstance(at(DOC, loc), dict) and at(DOC, loc)]))
+    key = data.draw(st.sampled_from(sorted(at(doc, parent))))
+    del at(doc, parent)[key]
+    read_error(doc)
+
+
+@SETTINGS
+@given(st.data())
+def test_changing_any_value_type_is_an_error(data) -> None:
+    doc = copy.deepcopy(DOC)
+    location = data.draw(st.sampled_from(LOCATIONS))
+    replacement = data.draw(st.sampled_from(REPLACEMENTS[json_type(at(doc, location))]))
+    if not location:
+        doc = replacement
+    else:
+        at(doc, location[:-1])[location[-1]] = replacement
+    read_error(doc)
+
+
+@SETTINGS
+@given(st.data(), json_values, st.text(min_size=1, max_size=8))
+def test_inserting_a_value_is_an_error(data, value, key) -> None:
+    doc = copy.deepcopy(DOC)
+    location = data.draw(st.sampled_from(
+        [loc for loc in LOCATIONS if isinstance(at(DOC, loc), (dict, list))]))
+    container = at(doc, location)
+    if isinstance(container, dict):
+        while key in container:
+            key += "_"
+        container[key] = value
+    else:
+        container.insert(data.draw(st.integers(0, len(container))), {key: value})
+    read_error(doc)
+
+
+NODE_PLACES = [("nodes", i) for i in range(len(DOC["nodes"]))] + [
+    ("groups", "leg", "nodes", i) for i in range(len(DOC["groups"]["leg"]["nodes"]))]
+
+
+@SETTINGS
+@given(st.sampled_from(NODE_PLACES), st.text(max_size=12).filter(lambda s: s not in KINDS))
+def test_garbage_node_kinds_are_an_error(place, kind) -> None:
+    doc = copy.deepcopy(DOC)
+    at(doc, place)["kind"] = kind
+    error = read_error(doc)
+    base = "$.nodes" if place[0] == "nodes" else "$.groups.leg.nodes"
+    assert error.path == f"{base}[{place[-1]}].kind"
+
+
+@SETTINGS
+@given(st.integers(0, len(TEXT.rstrip()) - 1))
+def test_truncated_text_is_an_error(length) -> None:
+    error = read_error(TEXT[:length])
+    assert error.path == "$" and "invalid JSON" in str(error)
+
+
+IDS = [n["id"] for n in DOC["nodes"]]
+
+
+@SETTINGS
+@given(st.text(min_size=1, max_size=10).filter(lambda s: s not in IDS), st.sampled_from(IDS),
+       st.booleans(), st.integers(0, len(DOC["links"])))
+def test_links_to_missing_nodes_are_an_error(missing, existing, outgoing, position) -> None:
+    doc = copy.deepcopy(DOC)
+    ends = [[missing, "value"], [existing, "value"]]
+    link = {"from": ends[0], "to": ends[1]} if outgoing else {"from": ends[1], "to": ends[0]}
+    doc["links"].insert(position, link)
+    error = read_error(doc)
+    assert error.path == f"$.links[{position}].{'from' if outgoing else 'to'}"
+
+
+def _first_socket(doc, node_id: str, direction: str) -> str | None:
+    node = doc["nodes"][node_index(doc, node_id)]
+    if node["kind"] == "Group":
+        interface = doc["groups"][node["properties"]["group"]][direction]
+        return interface[0][0] if interface else None
+    sockets = KINDS[node["kind"]].inputs if direction == "inputs" else KINDS[node["kind"]].outputs
+    return sockets[0].name if sockets else None
+
+
+REVERSIBLE = [i for i, link in enumerate(DOC["links"])
+              if _first_socket(DOC, link["to"][0], "outputs")
+              and _first_socket(DOC, link["from"][0], "inputs")]
+
+
+@SETTINGS
+@given(st.sampled_from(REVERSIBLE), st.integers(0, len(DOC["links"])))
+def test_links_that_close_a_cycle_are_an_error(index, position) -> None:
+    doc = copy.deepcopy(DOC)
+    link = doc["links"][index]
+    source, target = link["to"][0], link["from"][0]
+    doc["links"].insert(position, {"from": [source, _first_socket(doc, source, "outputs")],
+                                   "to": [target, _first_socket(doc, target, "inputs")]})
+    error = read_error(doc)
+    assert "cycle" in str(error)
+
+
+# -- versions and migration --------------------------------------------------------------------
+def to_version_1(doc: dict) -> dict:
+    """The version-1 layout of a version-2 document (what older MotionNet wrote)."""
+    old = copy.deepcopy(doc)
+    old["schema_version"] = 1
+    for part in [old, *old["groups"].values()]:
+        part["links"] = [f"{k['from'][0]}.{k['from'][1]} -> {k['to'][0]}.{k['to'][1]}"
+                         for k in part["links"]]
+        for node in part["nodes"]:
+            if node["kind"] == "StepFunction":
+                node["properties"]["keys"] = [{"t": t, "v": v}
+                                              for t, v in node["properties"]["keys"]]
+    return old
+
+
+def test_version_1_migrates_to_the_same_graph() -> None:
+    old = to_version_1(DOC)
+    before = copy.deepcopy(old)
+    assert jf.migrate(old) == DOC
+    assert old == before  # migration does not modify its input
+    assert jf.loads(json.dumps(old)) == GRAPH
+    assert jf.MIGRATIONS[1] is not None and jf.SCHEMA_VERSION == 2
+
+
+def test_a_hand_written_version_1_file() -> None:
+    v1 = {"schema_version": 1, "name": "tap", "description": "", "groups": {}, "exposed": [],
+          "nodes": [
+              {"id": "beat", "kind": "StepFunction", "label": "",
+               "properties": {"keys": [{"t": 0, "v": 1}, {"t": 0.5, "v": 0}], "periodic": True}},
+              {"id": "out", "kind": "ControlOutput", "label": "", "properties": {"targets": [
+                  {"channel": "balance", "target": None, "component": None, "scale": 1}]}}],
+          "links": ["beat.step -> out.value"]}
+    graph = jf.loads(json.dumps(v1))
+    assert graph.node("beat").properties["keys"] == ((0.0, 1.0), (0.5, 0.0))
+    assert graph.links[0].describe() == "beat.step -> out.value"
+    assert jf.graph_to_dict(graph)["links"] == [{"from": ["beat", "step"],
+                                                 "to": ["out", "value"]}]
+
+
+@pytest.mark.parametrize(("change", "path"), [
+    (lambda d: d["links"].__setitem__(3, "stance -> swing"), "$.links[3]"),
+    (lambda d: d["nodes"][STANCE]["properties"]["keys"][1].pop("v"),
+     f"$.nodes[{STANCE}].properties.keys[1].v"),
+    (lambda d: d.__setitem__("schema_version", 0), "$.schema_version"),
+    (lambda d: d.__setitem__("schema_version", 99), "$.schema_version"),
+    (lambda d: d.__setitem__("schema_version", True), "$.schema_version"),
+])
+def test_bad_old_files_name_their_path(change, path) -> None:
+    old = to_version_1(DOC)
+    change(old)
+    assert read_error(old).path == path

@@ -289,6 +289,9 @@ def _validate_targets(node: Node, value_kind: str | None) -> None:
         if spec.target in ("joint", "body") and not target.get("target"):
             raise GraphError(f"{where}: channel '{channel}' needs a target {spec.target}",
                              nodes=(node.id,))
+        if spec.target == "none" and target.get("target"):
+            raise GraphError(f"{where}: channel '{channel}' takes no target, got "
+                             f"'{target['target']}'", nodes=(node.id,))
         wanted = control_target_kind(target)
         if value_kind is not None and value_kind not in ACCEPTS[wanted] and not (
                 wanted == "vector" and value_kind == "vector"):
@@ -356,6 +359,20 @@ def _validate_exposed(graph: Graph, nodes: dict[str, Node]) -> None:
                              nodes=(parameter.node,))
 
 
+def _check_interface(group: Group) -> None:
+    """A group's declared sockets must be those of its GroupInput and GroupOutput nodes."""
+    for kind, declared in (("GroupInput", group.inputs), ("GroupOutput", group.outputs)):
+        for node in group.graph.nodes:
+            if node.kind != kind:
+                continue
+            inside = tuple(tuple(pair) for pair in node.properties.get("interface", ()))
+            if inside != tuple(tuple(pair) for pair in declared):
+                raise GraphError(
+                    f"group '{group.name}': its {kind} node '{node.id}' has sockets "
+                    f"{[name for name, _ in inside]} but the group declares "
+                    f"{[name for name, _ in declared]}", nodes=(node.id,))
+
+
 def inline_groups(graph: Graph, depth: int = 0) -> Graph:
     """The graph with every Group node replaced by a copy of its saved sub-network.
 
@@ -376,6 +393,7 @@ def inline_groups(graph: Graph, depth: int = 0) -> Graph:
         if group is None:
             raise GraphError(f"node '{node.id}': no saved group "
                              f"'{node.properties.get('group')}'", nodes=(node.id,))
+        _check_interface(group)
         inner = inline_groups(Graph(nodes=group.graph.nodes, links=group.graph.links,
                                     groups=graph.groups), depth + 1)
         inner_graphs[node.id] = inner

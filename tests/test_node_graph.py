@@ -237,3 +237,21 @@ def test_cost_nodes_accumulate_and_hold() -> None:
     net.reset()
     net.evaluate(0.0, {"com_velocity": (0.0, 0.0, 0.0), "com_world_position": (5, 0, 0)})
     assert net.result_values()["distance"] == 0.0
+
+
+def test_group_interface_must_match_its_inner_nodes() -> None:
+    group = leg_group()
+    group.inputs = (("lift", "scalar"),)  # the GroupInput node still offers lift and gain
+    g = Graph(groups={"leg": group})
+    g.add("lift", "Constant", value=0.1)
+    g.add("leg", "Group", group="leg")
+    g.link("lift", "leg.lift")
+    g.add("out", "ControlOutput", targets=[{"channel": "toe_heel_ratio"}])
+    g.link("leg.height", "out")
+    with pytest.raises(GraphError, match="declares"):
+        compile_graph(g)
+
+
+def test_a_target_on_a_channel_without_targets_is_rejected() -> None:
+    with pytest.raises(GraphError, match="takes no target"):
+        compile_graph(constant_to("toe_heel_ratio", 0.5, target="left_foot"))

@@ -144,8 +144,26 @@ def build_model(character: Character, options: WorldOptions = WorldOptions()) ->
 
 
 def to_mjcf(character: Character, options: WorldOptions = WorldOptions()) -> str:
-    """The character as MJCF text that MuJoCo's own loader reads back."""
+    """The character as MJCF text that MuJoCo's own loader reads back.
+
+    Each joint DOF gets a motor bounded by the joint's torque limit (one per hinge, three per
+    ball joint about its axes), so other tools can drive the model and an import recovers the
+    limits. MotionNet's own simulation applies its torques directly and builds no motors.
+    """
     spec = build_spec(character, options)
+    names = joint_names(character)
+    for body in character.bodies[1:]:
+        limit = body.joint.torque_limit
+        gears = ([[1, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0], [0, 0, 1, 0, 0, 0]]
+                 if body.joint.type == "ball" else [[1, 0, 0, 0, 0, 0]])
+        for joint_name in names[body.name]:
+            for axis, gear in enumerate(gears):
+                suffix = "xyz"[axis] if len(gears) == 3 else ""
+                actuator = spec.add_actuator(
+                    name=f"{joint_name}_motor{('_' + suffix) if suffix else ''}",
+                    target=joint_name, trntype=mujoco.mjtTrn.mjTRN_JOINT, gear=gear)
+                actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+                actuator.ctrlrange = [-limit, limit]
     try:
         spec.compile()
         return spec.to_xml()

@@ -642,7 +642,10 @@ class _Importer:
             scale = abs(float(gear[0])) if int(m.jnt_type[joint]) == _HINGE else float(
                 np.linalg.norm(gear[:3]))
             torque = scale * force
-            torques[joint] = torques.get(joint, 0.0) + torque
+            if int(m.jnt_type[joint]) == _HINGE:
+                torques[joint] = torques.get(joint, 0.0) + torque  # motors on a hinge add
+            else:  # a ball's motors act about different axes: each bounds its own axis
+                torques[joint] = max(torques.get(joint, 0.0), torque)
             self.note(
                 "actuator", name, APPROXIMATED if how.startswith("servo") else CONVERTED,
                 f"converted to torque limit {torque:.6g} N m of joint '{jname}' "

@@ -147,9 +147,11 @@ def test_import_of_our_export_gives_back_the_character(tmp_path: Path) -> None:
         assert_same_character(original, result.character)
         assert result.character.name == original.name
         assert [b.name for b in result.character.feet] == ["left_foot", "right_foot"]
-    # MJCF without actuators carries no torque limits: each joint gets the default, reported.
-    defaulted = {n.name for n in result.report if "default torque limit" in n.message}
-    assert {"torso", "left_hand_0", "left_hand_1", "right_shin"} <= defaulted
+    # the export's motors carry the torque limits, so the import recovers them all
+    assert not [n for n in result.report if "default torque limit" in n.message]
+    for body in original.bodies[1:]:
+        assert result.character.body(body.name).joint.torque_limit == pytest.approx(
+            body.joint.torque_limit), body.name
     assert result.joint_map["left_foot"] == ("left_foot_0", "left_foot_1")
     assert "ground" in notes(result, "geom")
     build_model(result.character, WorldOptions(fixed_root=True))

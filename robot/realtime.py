@@ -1,0 +1,266 @@
+"""The robot-side real-time module of section 5.1: a circular queue of postures, interpolated so
+that all motors of a move start and end together, and a data log for every posture it takes.
+
+Pure logic driven by `handle(message, now)` and `tick(now)`; the motor board behind it is a
+protocol (an emulated board, or a Dynamixel bus), so the same module runs in the emulator, in
+tests and on a robot's computer.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Generic, Protocol, TypeVar
+
+import numpy as np
+
+from .messages import (
+    FLAG_CLAMPED,
+    FLAG_ESTOP,
+    FLAG_MOVING,
+    FLAG_WATCHDOG,
+    DataLog,
+    EStop,
+    Hello,
+    Message,
+    Posture,
+    Resume,
+    Status,
+)
+
+T = TypeVar("T")
+
+
+class PostureRing(Generic[T]):
+    """Fixed-capacity circular queue: no allocation on the real-time path, refuses when full."""
+
+    def __init__(self, capacity: int) -> None:
+        if capacity < 1:
+            raise ValueError("capacity must be >= 1")
+        self._slots: list[T | None] = [None] * capacity
+        self._head = 0
+        self._count = 0
+
+    @property
+    def capacity(self) -> int:
+        return len(self._slots)
+
+    def __len__(self) -> int:
+        return self._count
+
+    def push(self, item: T) -> bool:
+        if self._count == len(self._slots):
+            return False
+        self._slots[(self._head + self._count) % len(self._slots)] = item
+        self._count += 1
+        return True
+
+    def pop(self) -> T | None:
+        if not self._count:
+            return None
+        item = self._slots[self._head]
+        self._slots[self._head] = None
+        self._head = (self._head + 1) % len(self._slots)
+        self._count -= 1
+        return item
+
+    def clear(self) -> None:
+        while self.pop() is not None:
+            pass
+
+
+@dataclass(frozen=True)
+class Interpolation:
+    """A move from `start` to `target` in `steps` control steps; motor i advances by
+    (target_i - start_i) / steps each step, so every motor arrives on the last step."""
+
+    start: np.ndarray
+    target: np.ndarray
+    steps: int
+
+    def position(self, step: int) -> np.ndarray:
+        fraction = min(step, self.steps) / self.steps
+        return self.start + np.rint((self.target - self.start) * fraction).astype(np.int64)
+
+    @property
+    def increments(self) -> np.ndarray:
+        return (self.target - self.start) / self.steps
+
+
+def interpolation_steps(start: np.ndarray, target: np.ndarray, step_size: int,
+                        max_ticks_per_step: np.ndarray | None = None) -> int:
+    """Largest motor difference over the step size (at least one step); a velocity limit can
+    only lengthen the move, never let a motor exceed its ticks per step."""
+    difference = np.abs(np.asarray(target, dtype=np.int64) - np.asarray(start, dtype=np.int64))
+    steps = math.ceil(int(difference.max(initial=0)) / step_size)
+    if max_ticks_per_step is not None:
+        steps = max(steps, int(np.ceil(difference / max_ticks_per_step).max(initial=0)))
+    return max(1, steps)
+
+
+@dataclass(frozen=True)
+class SensorSample:
+    foot_pressure: tuple[float, ...]
+    accelerometer: tuple[float, float, float]
+    gyro: tuple[float, float, float]
+
+
+class MotorBoard(Protocol):
+    """What the real-time module drives: goal ticks out, encoder ticks and sensors in."""
+
+    def write_goals(self, ticks: np.ndarray) -> None: ...
+
+    def read_encoders(self) -> np.ndarray: ...
+
+    def read_sensors(self) -> SensorSample: ...
+
+
+@dataclass
+class Queued:
+    posture: Posture
+    received_time: float
+
+
+class RealTimeModule:
+    """Queue, interpolate, log; counts everything a stream can do wrong."""
+
+    def __init__(self, board: MotorBoard, min_ticks: Sequence[int], max_ticks: Sequence[int],
+                 max_ticks_per_step: Sequence[float] | None = None, capacity: int = 32,
+                 watchdog_timeout: float = 0.25, record: bool = False) -> None:
+        self.board = board
+        self.min_ticks = np.asarray(min_ticks, dtype=np.int64)
+        self.max_ticks = np.asarray(max_ticks, dtype=np.int64)
+        self.max_ticks_per_step = (None if max_ticks_per_step is None
+                                   else np.asarray(max_ticks_per_step, dtype=float))
+        self.queue: PostureRing[Queued] = PostureRing(capacity)
+        self.watchdog_timeout = watchdog_timeout
+        self.goal = np.asarray(board.read_encoders(), dtype=np.int64).copy()
+        self.move: Interpolation | None = None
+        self.move_step = 0
+        self.next_seq = 0
+        self.estopped = False
+        self.watchdog_tripped = False
+        self.last_receive: float | None = None
+        self.counters = dict(accepted=0, missing=0, duplicates=0, clamped=0, refused=0)
+        self.frames_lost = 0      # set by the transport that owns the frame decoder
+        self.frames_rejected = 0
+        self.record = record  # keep the two lists below (tests and benchmarks; they grow)
+        self.executed: list[int] = []           # seq of each posture taken from the queue
+        self.arrivals: list[tuple[int, float]] = []  # (seq, received_time)
+        self._clamped_seqs: set[int] = set()
+        self._now = 0.0
+
+    @property
+    def flags(self) -> int:
+        return ((FLAG_ESTOP if self.estopped else 0) | (FLAG_WATCHDOG if self.watchdog_tripped
+                                                          else 0)
+                | (FLAG_MOVING if self.move is not None else 0))
+
+    def status(self, nonce: int = 0) -> Status:
+        c = self.counters
+        return Status(nonce, self.next_seq, len(self.queue), self.queue.capacity, self.flags,
+                      self._now, c["accepted"], c["missing"], c["duplicates"], c["clamped"],
+                      c["refused"], self.frames_lost, self.frames_rejected)
+
+    # messages ------------------------------------------------------------------------------
+
+    def handle(self, message: Message, now: float) -> list[Message]:
+        """Take one message from the link; returns the replies to send back."""
+        self._now = now
+        self.last_receive = now
+        if isinstance(message, Posture):
+            return self._receive_posture(message, now)
+        if isinstance(message, Hello):
+            return [self.status(message.nonce)]
+        if isinstance(message, EStop):
+            self.emergency_stop()
+            return [self.status()]
+        if isinstance(message, Resume):
+            self.estopped = False
+            return [self.status()]
+        return []
+
+    def _receive_posture(self, posture: Posture, now: float) -> list[Message]:
+        if len(posture.ticks) != len(self.min_ticks):
+            self.counters["refused"] += 1
+            return [self.status()]
+        if self.estopped:
+            self.counters["refused"] += 1
+            return [self.status()]
+        if posture.seq < self.next_seq:
+            self.counters["duplicates"] += 1
+            return []
+        ticks = np.asarray(posture.ticks, dtype=np.int64)
+        safe = np.clip(ticks, self.min_ticks, self.max_ticks)
+        clamped = int((safe != ticks).sum())
+        if clamped:
+            posture = Posture(posture.seq, posture.step_size, tuple(int(v) for v in safe))
+        if not self.queue.push(Queued(posture, now)):
+            self.counters["refused"] += 1
+            return [self.status()]
+        if clamped:
+            self.counters["clamped"] += clamped
+            self._clamped_seqs.add(posture.seq)
+        self.counters["missing"] += posture.seq - self.next_seq
+        self.next_seq = posture.seq + 1
+        self.counters["accepted"] += 1
+        self.watchdog_tripped = False
+        if self.record:
+            self.arrivals.append((posture.seq, now))
+        return []
+
+    def emergency_stop(self) -> None:
+        """Freeze where the motors are now: queue cleared, postures refused until Resume."""
+        self.estopped = True
+        self.queue.clear()
+        self.move = None
+        self.goal = np.clip(np.asarray(self.board.read_encoders(), dtype=np.int64),
+                            self.min_ticks, self.max_ticks)
+        self.board.write_goals(self.goal)
+
+    # control step --------------------------------------------------------------------------
+
+    def tick(self, now: float) -> list[Message]:
+        """One control step: advance the move, or take the next posture (and log it)."""
+        self._now = now
+        out: list[Message] = []
+        if self.estopped:
+            self.board.write_goals(self.goal)
+            return out
+        if self.move is None:
+            queued = self.queue.pop()
+            if queued is not None:
+                out.append(self._start(queued, now))
+            else:
+                stalled = (self.last_receive is not None
+                           and now - self.last_receive > self.watchdog_timeout)
+                if stalled and not self.watchdog_tripped:
+                    self.watchdog_tripped = True
+                    out.append(self.status())
+                self.board.write_goals(self.goal)  # hold the last posture
+                return out
+        assert self.move is not None
+        self.move_step += 1
+        self.goal = self.move.position(self.move_step)
+        self.board.write_goals(self.goal)
+        if self.move_step >= self.move.steps:
+            self.move = None
+        return out
+
+    def _start(self, queued: Queued, now: float) -> DataLog:
+        posture = queued.posture
+        target = np.asarray(posture.ticks, dtype=np.int64)
+        steps = interpolation_steps(self.goal, target, posture.step_size, self.max_ticks_per_step)
+        self.move = Interpolation(self.goal.copy(), target, steps)
+        self.move_step = 0
+        if self.record:
+            self.executed.append(posture.seq)
+        sensors = self.board.read_sensors()
+        flags = self.flags | FLAG_MOVING | (FLAG_CLAMPED if posture.seq in self._clamped_seqs
+                                            else 0)
+        self._clamped_seqs.discard(posture.seq)
+        return DataLog(posture.seq, queued.received_time, now, steps, flags, len(self.queue),
+                       tuple(int(v) for v in self.board.read_encoders()),
+                       tuple(sensors.foot_pressure), tuple(sensors.accelerometer),
+                       tuple(sensors.gyro))

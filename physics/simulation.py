@@ -100,6 +100,8 @@ class Simulation:
         self._foot_ids = {self.index.body_id(b.name) for b in character.feet}
         self._foot_names = {self.index.body_id(b.name): b.name for b in character.feet}
         self._foot_forces_key: tuple | None = None
+        self._bad_contact_key: tuple | None = None
+        self._bad_contact = False
         self._foot_forces: dict[str, float] = {}
         self._forward_count = 0
         self._geom_body = self.model.geom_bodyid
@@ -352,14 +354,19 @@ class Simulation:
         return dict(forces)
 
     def bad_contact(self) -> bool:
-        """True when any body other than a foot touches the ground."""
+        """True when any body other than a foot touches the ground (once per state)."""
+        key = (self.data.time, self.data.ncon, self._forward_count)
+        if self._bad_contact_key == key:
+            return self._bad_contact
         data = self.data
+        found = False
         for i in range(data.ncon):
             contact = data.contact[i]
             for mine, other in ((contact.geom1, contact.geom2), (contact.geom2, contact.geom1)):
                 if other == self._ground_id and self._geom_body[mine] not in self._foot_ids:
-                    return True
-        return False
+                    found = True
+        self._bad_contact_key, self._bad_contact = key, found
+        return found
 
     def has_fallen(self) -> bool:
         """The thesis's global failure: pelvis below 60 % of standing height, or bad contact."""

@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml requirements.lock
 	touch $(STAMP)
 
 demo: setup
-	$(PY) -m physics.demo
+	$(PY) -m motionnet_addon demo --out demo_out
 
 lint: setup
 	$(PY) -m ruff check .
@@ -30,4 +30,4 @@ bench: setup
 	for b in bench/*.py; do echo "# $$b"; $(PY) $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) dist
+	rm -rf $(VENV) dist demo_out

@@ -1,0 +1,279 @@
+"""The headless command line: `python -m motionnet_addon demo | take | export`.
+
+demo    a new scene with the humanoid under the best shipped controller, pushed about for
+        10 s, baked as a take, a short clip rendered with Cycles (PNG frames and an MP4),
+        the .blend and the controller JSON saved, and a summary printed.
+take    the same for a given controller file, length and pushes.
+export  a controller tree of a .blend file as JSON.
+
+Everything goes through the add-on's own classes (runner, baker, conversion), as the
+operators do; bpy runs as a Python module here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from . import _deps
+
+CONTROLLERS = _deps.EXTENSION_ROOT / "controllers"
+BEST_CONTROLLER = CONTROLLERS / "standing.json"  # the walk replaces it once it exists
+DEMO_SECONDS = 10.0
+DEMO_PUSH_FORCE = 100.0  # N at the torso for 0.2 s: the standing controller takes ~120 N
+PUSH_PATTERN = re.compile(r"(?P<body>[^:]+):(?P<force>[^@]+)@(?P<start>[^+]+)\+(?P<duration>.+)")
+
+
+@dataclass(frozen=True)
+class PushSpec:
+    """A scheduled push: world force (N) on a body from `start` for `duration` seconds."""
+
+    body: str
+    force: tuple[float, float, float]
+    start: float
+    duration: float
+
+    @classmethod
+    def parse(cls, text: str) -> PushSpec:
+        """"torso:100,0,0@2+0.2" -> 100 N along x at the torso from 2 s for 0.2 s."""
+        match = PUSH_PATTERN.fullmatch(text.strip())
+        try:
+            if match is None:
+                raise ValueError
+            force = tuple(float(v) for v in match["force"].split(","))
+            if len(force) != 3:
+                raise ValueError
+            return cls(match["body"], force, float(match["start"]), float(match["duration"]))
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"push '{text}': expected BODY:FX,FY,FZ@START+DURATION, e.g. "
+                f"torso:100,0,0@2+0.2") from None
+
+
+DEMO_PUSHES = tuple(PushSpec("torso", (DEMO_PUSH_FORCE * x, DEMO_PUSH_FORCE * y, 0.0), t, 0.2)
+                    for t, (x, y) in ((2.0, (1, 0)), (4.0, (-1, 0)), (6.0, (0, 1)),
+                                      (8.0, (0, -1))))
+
+
+def _bpy():
+    import bpy
+
+    from . import register
+
+    if not hasattr(bpy.types.Scene, "motionnet"):
+        register()
+    return bpy
+
+
+def new_take_scene(controller: Path):
+    """An empty file, a new scene with the humanoid, and the controller as its tree."""
+    bpy = _bpy()
+    from .ops_character import add_humanoid
+    from .ops_io import import_controller
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    obj = add_humanoid(bpy.context, new_scene=True)
+    scene = obj.users_scene[0]
+    scene.motionnet.tree = import_controller(str(controller), 60.0)
+    return scene
+
+
+def bake(scene, seconds: float, pushes) -> dict:
+    """Simulate and bake `seconds` from frame 1 with `pushes`; returns the summary."""
+    from .fcurves import scene_fps
+    from .runner import SimulationRunner
+    from .takes import TakeBaker
+
+    fps = scene_fps(scene)
+    scene.frame_start, scene.frame_end = 1, 1 + int(round(seconds * fps))
+    runner = SimulationRunner.from_scene(scene, write_pose=False)
+    for push in pushes:
+        runner.sim.push(push.body, push.force, push.duration, start=push.start)
+    started = time.perf_counter()
+    baker = TakeBaker(runner, scene.motionnet.character, scene.frame_start, scene.frame_end,
+                      fps)
+    while not baker.step(60):
+        pass
+    simulated = time.perf_counter() - started
+    started = time.perf_counter()
+    track = baker.finish()
+    written = time.perf_counter() - started
+    runner.finish()
+    return {"take": track.name, "simulated_s": runner.time, "distance_m": runner.distance(),
+            "falls": runner.falls, "error": runner.error, "wall_s": simulated,
+            "bake_write_s": written, "pushes": len(pushes)}
+
+
+def render_clip(scene, folder: Path, frames: range, size: tuple[int, int] = (320, 180),
+                samples: int = 8) -> dict:
+    """PNG frames of the take with Cycles, then an MP4 of them through the sequencer."""
+    bpy = _bpy()
+    folder.mkdir(parents=True, exist_ok=True)
+    render = scene.render
+    render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = samples
+    scene.cycles.use_denoising = False
+    render.resolution_x, render.resolution_y = size
+    render.resolution_percentage = 100
+    render.image_settings.media_type = "IMAGE"
+    render.image_settings.file_format = "PNG"
+    render.filepath = str(folder / "frame_")
+    take_range = scene.frame_start, scene.frame_end, scene.frame_step
+    scene.frame_start, scene.frame_end, scene.frame_step = frames.start, frames.stop - 1, \
+        frames.step
+    try:
+        bpy.ops.render.render(animation=True, scene=scene.name)
+    finally:
+        scene.frame_start, scene.frame_end, scene.frame_step = take_range
+    pngs = sorted(p for p in folder.glob("frame_*.png"))
+    result = {"frames": len(pngs), "png_folder": str(folder), "mp4": ""}
+    video = _encode_mp4(pngs, folder / "clip.mp4", scene.render.fps / frames.step, size)
+    if video:
+        result["mp4"] = video
+    return result
+
+
+def _encode_mp4(pngs, target: Path, fps: float, size: tuple[int, int]) -> str:
+    """An H.264 MP4 of the PNG frames, or "" when this Blender has no FFmpeg output."""
+    bpy = _bpy()
+    formats = bpy.types.ImageFormatSettings.bl_rna.properties["file_format"].enum_items
+    if not pngs or "FFMPEG" not in formats.keys():
+        return ""
+    clip = bpy.data.scenes.new("MotionNet clip")
+    try:
+        editor = clip.sequence_editor_create()
+        strip = editor.strips.new_image("frames", str(pngs[0]), 1, 1)
+        for png in pngs[1:]:
+            strip.elements.append(png.name)
+        clip.frame_start, clip.frame_end = 1, len(pngs)
+        clip.render.fps, clip.render.fps_base = max(1, round(fps)), 1.0
+        clip.render.resolution_x, clip.render.resolution_y = size
+        settings = clip.render.image_settings
+        if "media_type" in settings.bl_rna.properties:
+            settings.media_type = "VIDEO"
+        settings.file_format = "FFMPEG"
+        clip.render.ffmpeg.format = "MPEG4"
+        clip.render.ffmpeg.codec = "H264"
+        clip.render.filepath = str(target)
+        bpy.ops.render.render(animation=True, scene=clip.name)
+    finally:
+        bpy.data.scenes.remove(clip)
+    return str(target) if target.exists() else ""
+
+
+def save_outputs(scene, out: Path, stem: str) -> dict:
+    bpy = _bpy()
+    from .ops_io import export_tree
+
+    out.mkdir(parents=True, exist_ok=True)
+    scene.frame_set(scene.frame_start)
+    controller = out / f"{stem}.json"
+    export_tree(scene.motionnet.tree, str(controller), 60.0)
+    blend = out / f"{stem}.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend), check_existing=False)
+    return {"blend": str(blend), "controller": str(controller)}
+
+
+def print_summary(summary: dict) -> None:
+    print("MotionNet summary")
+    print(f"  take:           {summary['take']} ({summary['pushes']} pushes)")
+    print(f"  simulated time: {summary['simulated_s']:.2f} s "
+          f"(in {summary['wall_s']:.1f} s, {summary['simulated_s'] / summary['wall_s']:.1f}x "
+          f"real time; keys written in {summary['bake_write_s'] * 1000:.0f} ms)")
+    print(f"  distance:       {summary['distance_m']:.3f} m (centre of mass over the ground)")
+    print(f"  falls:          {summary['falls']}")
+    if summary.get("error"):
+        print(f"  STOPPED:        {summary['error']}")
+    for key in ("frames", "mp4", "png_folder", "blend", "controller"):
+        if key in summary:
+            value = summary[key]
+            if key == "mp4" and not value:
+                value = "not written: this Blender has no FFmpeg video output"
+            print(f"  {key + ':':15s} {value}")
+
+
+def demo(out: Path, clip_frames: range) -> dict:
+    scene = new_take_scene(BEST_CONTROLLER)
+    summary = bake(scene, DEMO_SECONDS, DEMO_PUSHES)
+    summary.update(render_clip(scene, out / "frames", clip_frames))
+    summary.update(save_outputs(scene, out, "demo"))
+    return summary
+
+
+def _export(blend: Path, target: Path, tree_name: str | None) -> str:
+    bpy = _bpy()
+    from .ops_io import export_tree
+
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    if tree_name:
+        tree = bpy.data.node_groups.get(tree_name)
+    else:
+        tree = next((s.motionnet.tree for s in bpy.data.scenes if s.motionnet.tree), None)
+    if tree is None or tree.bl_idname != "MotionNetTree":
+        raise SystemExit(f"{blend}: no MotionNet controller tree"
+                         + (f" named '{tree_name}'" if tree_name else ""))
+    export_tree(tree, str(target))
+    return tree.name
+
+
+def _frames(text: str) -> range:
+    """"START:END[:STEP]" (END inclusive) -> range."""
+    try:
+        parts = [int(p) for p in text.split(":")]
+        start, end = parts[0], parts[1]
+        step = parts[2] if len(parts) > 2 else 1
+        if end < start or step < 1 or len(parts) > 3:
+            raise ValueError
+    except (ValueError, IndexError):
+        raise argparse.ArgumentTypeError(f"frames '{text}': expected START:END[:STEP]") from None
+    return range(start, end + 1, step)
+
+
+def parser() -> argparse.ArgumentParser:
+    main = argparse.ArgumentParser(prog="python -m motionnet_addon", description=__doc__,
+                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = main.add_subparsers(dest="command", required=True)
+    demo_cmd = commands.add_parser("demo", help="the humanoid, pushed, baked and rendered")
+    demo_cmd.add_argument("--out", type=Path, default=Path("demo_out"))
+    demo_cmd.add_argument("--frames", type=_frames, default=_frames("101:220:2"),
+                          help="frames of the clip to render (default 101:220:2, 2 s around "
+                          "the first push)")
+    take = commands.add_parser("take", help="bake a take of a controller file")
+    take.add_argument("controller", type=Path)
+    take.add_argument("--seconds", type=float, default=5.0)
+    take.add_argument("--push", type=PushSpec.parse, action="append", default=[],
+                      metavar="BODY:FX,FY,FZ@START+DURATION")
+    take.add_argument("--out", type=Path, default=Path("take_out"))
+    take.add_argument("--render", type=_frames, default=None, metavar="START:END[:STEP]")
+    export = commands.add_parser("export", help="a controller tree of a .blend as JSON")
+    export.add_argument("blend", type=Path)
+    export.add_argument("--out", type=Path, required=True)
+    export.add_argument("--tree", default=None, help="the tree's name (default: the scene's "
+                        "controller)")
+    return main
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    started = time.perf_counter()
+    if args.command == "demo":
+        summary = demo(args.out.resolve(), args.frames)
+    elif args.command == "take":
+        scene = new_take_scene(args.controller)
+        summary = bake(scene, args.seconds, args.push)
+        if args.render is not None:
+            summary.update(render_clip(scene, args.out.resolve() / "frames", args.render))
+        summary.update(save_outputs(scene, args.out.resolve(), "take"))
+    else:
+        name = _export(args.blend, args.out, args.tree)
+        print(f"exported '{name}' to {args.out}")
+        return 0
+    print_summary(summary)
+    print(f"  total:          {time.perf_counter() - started:.1f} s")
+    sys.stdout.flush()
+    return 1 if summary.get("error") else 0

@@ -1,0 +1,127 @@
+"""File > Export / Import > MotionNet Controller (.json), through node_tree's JSON format.
+
+Export writes the tree as its Graph; import reads and validates the whole file first, so a bad
+file is reported with the JSON path of its first problem and nothing is created.
+"""
+
+# Blender's class names (MOTIONNET_OT_verb, MOTIONNET_PT_panel) are not CapWords.
+# ruff: noqa: N801
+
+from __future__ import annotations
+
+import bpy
+from bpy_extras.io_utils import ExportHelper, ImportHelper
+
+from .nodes import TREE_IDNAME
+
+
+def export_tree(tree, path: str, fps: float | None = None) -> None:
+    from node_tree.json_format import save
+
+    from .convert import tree_to_graph
+
+    save(tree_to_graph(tree, fps), path)
+
+
+def import_controller(path: str, fps: float | None = None):
+    """A new tree from a controller file; FormatError (with its JSON path) or OSError if it
+    cannot be read, in which case nothing was created."""
+    from node_tree.json_format import load
+
+    from .convert import graph_to_tree
+
+    return graph_to_tree(load(path), fps)
+
+
+def _context_tree(context):
+    space = getattr(context, "space_data", None)
+    tree = getattr(space, "edit_tree", None)
+    if tree is not None and tree.bl_idname == TREE_IDNAME and not tree.is_group:
+        return tree
+    return context.scene.motionnet.tree
+
+
+class MOTIONNET_OT_export_controller(bpy.types.Operator, ExportHelper):
+    """Export the motion network as a MotionNet controller file (JSON)"""
+
+    bl_idname = "motionnet.export_controller"
+    bl_label = "Export MotionNet Controller"
+
+    filename_ext = ".json"
+    filter_glob: bpy.props.StringProperty(default="*.json", options={"HIDDEN"})
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        return _context_tree(context) is not None
+
+    def execute(self, context):
+        from node_tree.errors import FormatError
+
+        from .errors import ConversionError
+
+        tree = _context_tree(context)
+        try:
+            export_tree(tree, self.filepath)
+        except (FormatError, ConversionError, OSError) as error:
+            self.report({"ERROR"}, f"cannot export '{tree.name}': {error}")
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"exported '{tree.name}' to {self.filepath}")
+        return {"FINISHED"}
+
+
+class MOTIONNET_OT_import_controller(bpy.types.Operator, ImportHelper):
+    """Import a MotionNet controller file (JSON) as a new motion network"""
+
+    bl_idname = "motionnet.import_controller"
+    bl_label = "Import MotionNet Controller"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filename_ext = ".json"
+    filter_glob: bpy.props.StringProperty(default="*.json", options={"HIDDEN"})
+    use_as_controller: bpy.props.BoolProperty(
+        name="Use as Controller", default=True,
+        description="make it the scene's controller (its curves show on the character)")
+
+    def execute(self, context):
+        from node_tree.errors import FormatError
+
+        from .errors import ConversionError
+
+        try:
+            tree = import_controller(self.filepath)
+        except FormatError as error:
+            self.report({"ERROR"}, f"{self.filepath}: {error}")
+            return {"CANCELLED"}
+        except (ConversionError, OSError) as error:
+            self.report({"ERROR"}, f"cannot import {self.filepath}: {error}")
+            return {"CANCELLED"}
+        if self.use_as_controller:
+            context.scene.motionnet.tree = tree
+        space = getattr(context, "space_data", None)
+        if getattr(space, "tree_type", "") == TREE_IDNAME:
+            space.node_tree = tree
+        self.report({"INFO"}, f"imported '{tree.name}' ({len(tree.nodes)} nodes)")
+        return {"FINISHED"}
+
+
+def _export_menu(self, context) -> None:
+    self.layout.operator(MOTIONNET_OT_export_controller.bl_idname,
+                         text="MotionNet Controller (.json)")
+
+
+def _import_menu(self, context) -> None:
+    self.layout.operator(MOTIONNET_OT_import_controller.bl_idname,
+                         text="MotionNet Controller (.json)")
+
+
+classes = (MOTIONNET_OT_export_controller, MOTIONNET_OT_import_controller)
+
+
+def register() -> None:
+    bpy.types.TOPBAR_MT_file_export.append(_export_menu)
+    bpy.types.TOPBAR_MT_file_import.append(_import_menu)
+
+
+def unregister() -> None:
+    bpy.types.TOPBAR_MT_file_import.remove(_import_menu)
+    bpy.types.TOPBAR_MT_file_export.remove(_export_menu)

@@ -1,0 +1,315 @@
+"""Node editor operators: targets, group interfaces, groups, exposed parameters, checks."""
+
+# Blender's class names (MOTIONNET_OT_verb, MOTIONNET_PT_panel) are not CapWords.
+# ruff: noqa: N801
+
+from __future__ import annotations
+
+import bpy
+
+from . import fcurves
+from .nodes import TREE_IDNAME, check_tree, is_motionnet_node, node_idname, updates_suspended
+
+
+def _node(context):
+    node = getattr(context, "node", None) or getattr(context, "active_node", None)
+    return node if node is not None and is_motionnet_node(node) else None
+
+
+def _tree(context):
+    space = getattr(context, "space_data", None)
+    tree = getattr(space, "edit_tree", None) or getattr(space, "node_tree", None)
+    if tree is None:
+        tree = context.scene.motionnet.tree
+    return tree if tree is not None and tree.bl_idname == TREE_IDNAME else None
+
+
+class MOTIONNET_OT_target_add(bpy.types.Operator):
+    """Add a control target to the ControlOutput node"""
+
+    bl_idname = "motionnet.target_add"
+    bl_label = "Add Target"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        node = _node(context)
+        return node is not None and node.kind_name == "ControlOutput"
+
+    def execute(self, context):
+        node = _node(context)
+        node.targets.add()
+        node.targets_index = len(node.targets) - 1
+        check_tree(node.id_data)
+        return {"FINISHED"}
+
+
+class MOTIONNET_OT_target_remove(bpy.types.Operator):
+    """Remove the selected control target"""
+
+    bl_idname = "motionnet.target_remove"
+    bl_label = "Remove Target"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        node = _node(context)
+        return node is not None and node.kind_name == "ControlOutput" and len(node.targets) > 0
+
+    def execute(self, context):
+        node = _node(context)
+        node.targets.remove(node.targets_index)
+        node.targets_index = max(0, min(node.targets_index, len(node.targets) - 1))
+        check_tree(node.id_data)
+        return {"FINISHED"}
+
+
+class MOTIONNET_OT_interface_add(bpy.types.Operator):
+    """Add a socket to the group's interface"""
+
+    bl_idname = "motionnet.interface_add"
+    bl_label = "Add Socket"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        node = _node(context)
+        return node is not None and node.kind_name in ("GroupInput", "GroupOutput")
+
+    def execute(self, context):
+        from .nodes import sync_all_group_sockets
+
+        node = _node(context)
+        names = {item.name for item in node.interface}
+        item = node.interface.add()
+        name, count = "value", 1
+        while name in names:
+            count += 1
+            name = f"value {count}"
+        item.name = name
+        node.interface_index = len(node.interface) - 1
+        sync_all_group_sockets()
+        return {"FINISHED"}
+
+
+class MOTIONNET_OT_interface_remove(bpy.types.Operator):
+    """Remove the selected socket from the group's interface"""
+
+    bl_idname = "motionnet.interface_remove"
+    bl_label = "Remove Socket"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        node = _node(context)
+        return node is not None and node.kind_name in ("GroupInput", "GroupOutput") and \
+            len(node.interface) > 0
+
+    def execute(self, context):
+        from .nodes import sync_all_group_sockets
+
+        node = _node(context)
+        node.interface.remove(node.interface_index)
+        node.interface_index = max(0, min(node.interface_index, len(node.interface) - 1))
+        sync_all_group_sockets()
+        return {"FINISHED"}
+
+
+def new_group_tree(name: str = "group"):
+    """A group tree with its GroupInput and GroupOutput nodes."""
+    tree = bpy.data.node_groups.new(name, TREE_IDNAME)
+    tree.is_group = True
+    tree.group_name = tree.name
+    with updates_suspended():
+        inputs = tree.nodes.new(node_idname("GroupInput"))
+        inputs.location = (-300.0, 0.0)
+        outputs = tree.nodes.new(node_idname("GroupOutput"))
+        outputs.location = (300.0, 0.0)
+    return tree
+
+
+class MOTIONNET_OT_group_new(bpy.types.Operator):
+    """Create a new saved group (a sub-network with its own inputs and outputs)"""
+
+    bl_idname = "motionnet.group_new"
+    bl_label = "New Group"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        tree = new_group_tree()
+        node = _node(context)
+        if node is not None and node.kind_name == "Group":
+            node.group_tree = tree
+            owner = node.id_data
+            if all(ref.tree != tree for ref in owner.groups):
+                owner.groups.add().tree = tree
+        return {"FINISHED"}
+
+
+class MOTIONNET_OT_group_edit(bpy.types.Operator):
+    """Open the active Group node's group, or go back up to the parent tree"""
+
+    bl_idname = "motionnet.group_edit"
+    bl_label = "Edit Group"
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        space = context.space_data
+        return getattr(space, "tree_type", "") == TREE_IDNAME
+
+    def execute(self, context):
+        space = context.space_data
+        node = _node(context)
+        if node is not None and node.kind_name == "Group" and node.group_tree is not None:
+            space.path.append(node.group_tree, node=node)
+        elif len(space.path) > 1:
+            space.path.pop()
+        return {"FINISHED"}
+
+
+class MOTIONNET_OT_check_tree(bpy.types.Operator):
+    """Validate the motion network as a simulation would; errors show on the nodes"""
+
+    bl_idname = "motionnet.check_tree"
+    bl_label = "Check Network"
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        return _tree(context) is not None
+
+    def execute(self, context):
+        message = check_tree(_tree(context))
+        if message:
+            self.report({"ERROR"}, message)
+            return {"CANCELLED"}
+        self.report({"INFO"}, "the network is valid")
+        return {"FINISHED"}
+
+
+class MOTIONNET_OT_expose_parameter(bpy.types.Operator):
+    """Expose a number of the active node to the sampling search"""
+
+    bl_idname = "motionnet.expose_parameter"
+    bl_label = "Expose Parameter"
+    bl_options = {"REGISTER", "UNDO"}
+
+    path: bpy.props.StringProperty(name="Path", default="value")
+    low: bpy.props.FloatProperty(name="Low", default=-1.0)
+    high: bpy.props.FloatProperty(name="High", default=1.0)
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        return _node(context) is not None
+
+    def invoke(self, context, event):
+        return context.window_manager.invoke_props_dialog(self)
+
+    def execute(self, context):
+        from node_tree.errors import ParameterError
+        from node_tree.parameters import read_parameter
+
+        from .convert import tree_to_graph
+
+        node = _node(context)
+        tree = node.id_data
+        try:
+            read_parameter(tree_to_graph(tree).node(node.name), self.path)
+        except (ParameterError, ValueError) as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        item = tree.exposed.add()
+        item.node, item.path, item.low, item.high = node.name, self.path, self.low, self.high
+        tree.exposed_index = len(tree.exposed) - 1
+        return {"FINISHED"}
+
+
+class MOTIONNET_OT_exposed_remove(bpy.types.Operator):
+    """Remove the selected exposed parameter"""
+
+    bl_idname = "motionnet.exposed_remove"
+    bl_label = "Remove Exposed Parameter"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        tree = _tree(context)
+        return tree is not None and len(tree.exposed) > 0
+
+    def execute(self, context):
+        tree = _tree(context)
+        tree.exposed.remove(tree.exposed_index)
+        tree.exposed_index = max(0, min(tree.exposed_index, len(tree.exposed) - 1))
+        return {"FINISHED"}
+
+
+class MOTIONNET_OT_show_curves(bpy.types.Operator):
+    """Show this node's F-curves in the Graph Editor of the scene's character"""
+
+    bl_idname = "motionnet.show_curves"
+    bl_label = "Edit Curves"
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        return _node(context) is not None and context.scene.motionnet.character is not None
+
+    def execute(self, context):
+        node = _node(context)
+        character = context.scene.motionnet.character
+        fcurves.assign_to_character(node.id_data, character)
+        bag = fcurves.channelbag(node.id_data, create=True)
+        mine = set(fcurves.node_fcurves(node.id_data, node.curve_name))
+        for fcurve in bag.fcurves:
+            fcurve.select = fcurve in mine
+            fcurve.hide = False
+        for obj in context.view_layer.objects:
+            obj.select_set(obj == character)
+        context.view_layer.objects.active = character
+        return {"FINISHED"}
+
+
+class MOTIONNET_OT_trajectory_components(bpy.types.Operator):
+    """Make the Trajectory a scalar (one F-curve) or a vector (three F-curves)"""
+
+    bl_idname = "motionnet.trajectory_components"
+    bl_label = "Scalar/Vector"
+    bl_options = {"REGISTER", "UNDO"}
+
+    vector: bpy.props.BoolProperty(name="Vector", default=True)
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        node = _node(context)
+        return node is not None and node.kind_name == "Trajectory"
+
+    def execute(self, context):
+        node = _node(context)
+        tree = node.id_data
+        curves = fcurves.node_fcurves(tree, node.curve_name)
+        if self.vector and len(curves) == 1:
+            for index in (1, 2):  # y and z start as copies of x
+                fcurves.copy_fcurve(curves[0], fcurves.new_fcurve(tree, node.curve_name, index,
+                                                                  node.name))
+        elif not self.vector and len(curves) > 1:
+            bag = fcurves.channelbag(tree)
+            for fcurve in curves[1:]:
+                bag.fcurves.remove(fcurve)
+        character = context.scene.motionnet.character
+        if character is not None and context.scene.motionnet.tree == tree:
+            fcurves.assign_to_character(tree, character)
+        check_tree(tree)
+        return {"FINISHED"}
+
+
+classes = (
+    MOTIONNET_OT_trajectory_components,
+    MOTIONNET_OT_target_add,
+    MOTIONNET_OT_target_remove,
+    MOTIONNET_OT_interface_add,
+    MOTIONNET_OT_interface_remove,
+    MOTIONNET_OT_group_new,
+    MOTIONNET_OT_group_edit,
+    MOTIONNET_OT_check_tree,
+    MOTIONNET_OT_expose_parameter,
+    MOTIONNET_OT_exposed_remove,
+    MOTIONNET_OT_show_curves,
+)

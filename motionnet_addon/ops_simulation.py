@@ -1,0 +1,270 @@
+"""Running the simulation: the modal Simulate operator, Push, and Bake Take.
+
+The operators only drive `runner.SimulationRunner` and `takes.TakeBaker` (imported inside the
+methods: MuJoCo loads when a run starts, not when the add-on is enabled); headless, `execute`
+runs the same classes synchronously, since background Blender sends modal operators no events.
+"""
+
+# Blender's class names (MOTIONNET_OT_verb, MOTIONNET_PT_panel) are not CapWords.
+# ruff: noqa: N801
+
+from __future__ import annotations
+
+import bpy
+
+ACTIVE: dict = {"runner": None}  # the interactive run, so Push can reach it
+BAKE_TICKS_PER_EVENT = 30
+
+
+def _redraw(context) -> None:
+    screen = getattr(context, "screen", None)
+    if screen is None:
+        return
+    for area in screen.areas:
+        if area.type in ("VIEW_3D", "NODE_EDITOR"):
+            area.tag_redraw()
+
+
+def make_runner(operator, context, write_pose: bool = True):
+    """The scene's run, or None after reporting why it cannot start (errors on the nodes)."""
+    from node_tree.errors import GraphError
+    from physics.errors import PhysicsError
+
+    from .errors import MotionNetError
+    from .nodes import set_errors
+    from .runner import SimulationRunner
+
+    scene = context.scene
+    try:
+        return SimulationRunner.from_scene(scene, write_pose=write_pose)
+    except (GraphError, MotionNetError) as error:
+        if scene.motionnet.tree is not None:
+            set_errors(scene.motionnet.tree, str(error), getattr(error, "nodes", ()))
+        operator.report({"ERROR"}, str(error))
+    except (PhysicsError, ValueError) as error:
+        operator.report({"ERROR"}, str(error))
+    return None
+
+
+class MOTIONNET_OT_simulate(bpy.types.Operator):
+    """Simulate the character under its controller in real time.
+    Esc/right-click: cancel and restore the pose. Space: pause. Enter: stop and keep the pose"""
+
+    bl_idname = "motionnet.simulate"
+    bl_label = "Simulate"
+    bl_options = {"REGISTER"}
+
+    seconds: bpy.props.FloatProperty(name="Seconds", default=10.0, min=0.0,
+                                     description="how long to simulate when run without a "
+                                     "window (headless)")
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        settings = context.scene.motionnet
+        return settings.character is not None and settings.tree is not None and \
+            ACTIVE["runner"] is None
+
+    def execute(self, context):
+        runner = make_runner(self, context)
+        if runner is None:
+            return {"CANCELLED"}
+        report = runner.run(self.seconds)
+        runner.finish()
+        context.scene.motionnet.status = report.status_text()
+        if not report.ok:
+            self.report({"ERROR"}, report.error)
+            return {"CANCELLED"}
+        self.report({"INFO"}, report.status_text())
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        from .armature import PoseBackup
+
+        if bpy.app.background or context.window is None:  # no events would ever come
+            return self.execute(context)
+        runner = make_runner(self, context)
+        if runner is None:
+            return {"CANCELLED"}
+        self._runner = runner
+        character = context.scene.motionnet.character
+        self._backup = PoseBackup(character)
+        # baked takes on the NLA would override the live pose: off for the run
+        animation = character.animation_data
+        self._nla = animation.use_nla if animation is not None else None
+        if animation is not None:
+            animation.use_nla = False
+        self._paused = False
+        manager = context.window_manager
+        self._timer = manager.event_timer_add(1.0 / runner.settings.animation_hz,
+                                              window=context.window)
+        manager.modal_handler_add(self)
+        ACTIVE["runner"] = runner
+        runner.resume()
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        runner = self._runner
+        if event.value == "PRESS" and event.type in ("ESC", "RIGHTMOUSE"):
+            self._backup.restore()
+            self._end(context, "cancelled, pose restored")
+            return {"CANCELLED"}
+        if event.value == "PRESS" and event.type in ("RET", "NUMPAD_ENTER"):
+            self._end(context, "stopped")
+            return {"FINISHED"}
+        if event.value == "PRESS" and event.type == "SPACE":
+            self._paused = not self._paused
+            (runner.pause if self._paused else runner.resume)()
+            self._status(context, runner.report())
+            return {"RUNNING_MODAL"}
+        if event.type == "TIMER" and not self._paused:
+            try:
+                report = runner.tick()
+            except ReferenceError:  # the character was deleted during the run
+                self._end(context, "the character is gone")
+                return {"CANCELLED"}
+            self._status(context, report)
+            _redraw(context)
+            if not report.ok:
+                self.report({"ERROR"}, report.error)
+                self._end(context, "stopped on an error")
+                return {"CANCELLED"}
+        return {"PASS_THROUGH"}
+
+    def _status(self, context, report) -> None:
+        text = report.status_text() + ("   PAUSED" if self._paused else "")
+        context.workspace.status_text_set(
+            text + "   [Space] pause  [Enter] keep  [Esc] cancel")
+
+    def _end(self, context, how: str) -> None:
+        runner = self._runner
+        context.window_manager.event_timer_remove(self._timer)
+        character = context.scene.motionnet.character
+        if self._nla is not None and character is not None and character.animation_data:
+            character.animation_data.use_nla = self._nla
+        context.workspace.status_text_set(None)
+        runner.finish()
+        context.scene.motionnet.status = f"{runner.report().status_text()} ({how})"
+        ACTIVE["runner"] = None
+        _redraw(context)
+
+
+DIRECTIONS = {"FORWARD": (1.0, 0.0, 0.0), "BACKWARD": (-1.0, 0.0, 0.0),
+              "LEFT": (0.0, 1.0, 0.0), "RIGHT": (0.0, -1.0, 0.0)}
+
+
+class MOTIONNET_OT_push(bpy.types.Operator):
+    """Push the active bone's body during the running simulation"""
+
+    bl_idname = "motionnet.push"
+    bl_label = "Push"
+
+    direction: bpy.props.EnumProperty(
+        name="Direction", description="in the character's heading frame",
+        items=[(key, key.capitalize(), "") for key in DIRECTIONS])
+    force: bpy.props.FloatProperty(name="Force", default=150.0, min=0.0, description="N")
+    duration: bpy.props.FloatProperty(name="Duration", default=0.2, min=0.01, unit="TIME")
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        return ACTIVE["runner"] is not None
+
+    def invoke(self, context, event):
+        settings = context.scene.motionnet
+        self.force, self.duration = settings.push_force, settings.push_duration
+        return self.execute(context)
+
+    def execute(self, context):
+        runner = ACTIVE["runner"]
+        if runner is None:
+            self.report({"ERROR"}, "no simulation is running: start one with Simulate")
+            return {"CANCELLED"}
+        body = _active_body(context, runner)
+        force = tuple(self.force * c for c in DIRECTIONS[self.direction])
+        runner.push(body, force, self.duration, heading=True)
+        self.report({"INFO"}, f"pushed {body} {self.direction.lower()} with {self.force:.0f} N")
+        return {"FINISHED"}
+
+
+def _active_body(context, runner) -> str:
+    """The active bone's body, else the root's child nearest the COM (the torso)."""
+    names = {body.name for body in runner.sim.character.bodies}
+    bone = getattr(context, "active_pose_bone", None) or getattr(context, "active_bone", None)
+    if bone is not None and bone.name in names:
+        return bone.name
+    character = runner.sim.character
+    children = character.children(character.root.name)
+    return max(children, key=lambda b: b.mass).name if children else character.root.name
+
+
+class MOTIONNET_OT_bake_take(bpy.types.Operator):
+    """Simulate the scene's frame range and record it as a new take (an Action on its own
+    NLA track). Esc cancels"""
+
+    bl_idname = "motionnet.bake_take"
+    bl_label = "Bake Take"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context) -> bool:
+        settings = context.scene.motionnet
+        return settings.character is not None and settings.tree is not None and \
+            ACTIVE["runner"] is None
+
+    def _start(self, context) -> bool:
+        from .fcurves import scene_fps
+        from .takes import TakeBaker
+
+        runner = make_runner(self, context, write_pose=False)
+        if runner is None:
+            return False
+        scene = context.scene
+        self._baker = TakeBaker(runner, scene.motionnet.character, scene.frame_start,
+                                scene.frame_end, scene_fps(scene))
+        context.window_manager.progress_begin(0, self._baker.total_ticks)
+        return True
+
+    def _finish(self, context):
+        baker = self._baker
+        context.window_manager.progress_end()
+        baker.runner.finish()
+        if baker.runner.error:
+            self.report({"ERROR"}, f"the take stopped: {baker.runner.error}")
+        track = baker.finish()
+        report = baker.runner.report()
+        context.scene.motionnet.status = f"{track.name}: {report.status_text()}"
+        self.report({"INFO"}, f"baked {track.name}: {baker.done} ticks, {report.falls} falls")
+        return {"FINISHED"}
+
+    def execute(self, context):
+        if not self._start(context):
+            return {"CANCELLED"}
+        while not self._baker.step(BAKE_TICKS_PER_EVENT):
+            context.window_manager.progress_update(self._baker.done)
+        return self._finish(context)
+
+    def invoke(self, context, event):
+        if bpy.app.background or context.window is None:  # no events would ever come
+            return self.execute(context)
+        if not self._start(context):
+            return {"CANCELLED"}
+        self._timer = context.window_manager.event_timer_add(0.001, window=context.window)
+        context.window_manager.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC" and event.value == "PRESS":
+            context.window_manager.event_timer_remove(self._timer)
+            context.window_manager.progress_end()
+            self._baker.runner.finish()
+            self.report({"WARNING"}, "bake cancelled; nothing was written")
+            return {"CANCELLED"}
+        if event.type == "TIMER":
+            done = self._baker.step(BAKE_TICKS_PER_EVENT)
+            context.window_manager.progress_update(self._baker.done)
+            if done:
+                context.window_manager.event_timer_remove(self._timer)
+                return self._finish(context)
+        return {"RUNNING_MODAL"}
+
+
+classes = (MOTIONNET_OT_simulate, MOTIONNET_OT_push, MOTIONNET_OT_bake_take)

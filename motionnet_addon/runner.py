@@ -1,0 +1,208 @@
+"""The simulation a MotionNet run steps: physics Simulation + NetworkController, one animation
+tick per call, with the pose written to the armature.
+
+The modal operator, the bake, the CLI and the tests all drive this class, so what they do is
+the same code; it uses bpy only through the optional `PoseWriter` and the live node values.
+A diverging simulation (or any physics error while stepping) stops the run with a report.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from node_tree.graph import Graph
+from node_tree.network import compile_graph
+from physics.character import Character
+from physics.control import ControlTargets
+from physics.errors import PhysicsError
+from physics.frames import heading_matrix
+from physics.mjcf_build import WorldOptions
+from physics.network_control import NetworkController
+from physics.simulation import Simulation
+
+from . import live
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """The physics settings of a run (the Simulation panel)."""
+
+    physics_hz: float = 1200.0
+    animation_hz: float = 60.0
+    gravity: float = 9.81
+    friction: float = 0.9
+    stiffness: float = 1.0
+
+    @classmethod
+    def of_scene(cls, scene) -> RunSettings:
+        settings = scene.motionnet
+        return cls(settings.physics_hz, settings.animation_hz, settings.gravity,
+                   settings.friction, settings.stiffness)
+
+
+@dataclass(frozen=True)
+class TickReport:
+    """Where a run is after a tick; `error` is set once it has stopped on a failure."""
+
+    time: float
+    real_time_factor: float
+    fallen: bool
+    falls: int
+    error: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return not self.error
+
+    def status_text(self) -> str:
+        text = f"MotionNet  t = {self.time:6.2f} s   {self.real_time_factor:4.2f}x real time"
+        text += "   FALLEN" if self.fallen else "   standing"
+        if self.falls:
+            text += f" ({self.falls} fall{'s' * (self.falls != 1)})"
+        return text + (f"   STOPPED: {self.error}" if self.error else "")
+
+
+class SimulationRunner:
+    """One run of a character under a controller graph."""
+
+    def __init__(self, character: Character, graph: Graph, settings: RunSettings = RunSettings(),
+                 armature=None, tree=None) -> None:
+        self.settings = settings
+        self.graph = graph
+        self.network = compile_graph(graph)  # GraphError names the nodes
+        options = WorldOptions(physics_hz=settings.physics_hz, gravity=settings.gravity,
+                               friction=settings.friction)
+        self.sim = Simulation(character, options, settings.animation_hz)
+        self.controller = NetworkController(
+            self.sim, self.network, base=ControlTargets(stiffness=settings.stiffness))
+        self.sim.controller = self.controller
+        self.writer = None
+        if armature is not None:
+            from .armature import PoseWriter
+
+            self.writer = PoseWriter(armature, character, self.sim.index.body_ids)
+        self.tree = tree
+        self.show_values = tree is not None
+        self.start_com = self.sim.com_position()
+        self.falls = 0
+        self.fallen = False
+        self.error = ""
+        self.ticks = 0
+        self.last_pose: tuple[np.ndarray, np.ndarray] | None = None
+        self._running_since: float | None = None
+        self._wall = 0.0
+
+    @classmethod
+    def from_scene(cls, scene, fps: float | None = None, write_pose: bool = True):
+        """The run the scene's MotionNet settings describe (character, controller, physics)."""
+        from .armature import character_of
+        from .convert import tree_to_graph
+        from .errors import CharacterError
+        from .fcurves import scene_fps
+
+        settings = scene.motionnet
+        if settings.tree is None:
+            raise CharacterError("choose a controller tree in the MotionNet panel")
+        character = character_of(settings.character)
+        graph = tree_to_graph(settings.tree, scene_fps(scene) if fps is None else fps)
+        return cls(character, graph, RunSettings.of_scene(scene),
+                   settings.character if write_pose else None, settings.tree)
+
+    # -- stepping ---------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return self.sim.time
+
+    def pause(self) -> None:
+        if self._running_since is not None:
+            self._wall += time.perf_counter() - self._running_since
+            self._running_since = None
+
+    def resume(self) -> None:
+        if self._running_since is None:
+            self._running_since = time.perf_counter()
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated time over the wall time spent running (pauses excluded)."""
+        wall = self._wall + (time.perf_counter() - self._running_since
+                             if self._running_since is not None else 0.0)
+        return self.sim.time / wall if wall > 0 else 0.0
+
+    def tick(self) -> TickReport:
+        """One animation tick (physics_hz / animation_hz steps), then the pose write-back."""
+        if self.error:
+            return self.report()
+        self.resume()
+        try:
+            self.sim.tick()
+        except PhysicsError as error:  # SimulationDivergedError, ControlError
+            self.error = str(error)
+            self.pause()
+            return self.report()
+        self.ticks += 1
+        fallen = self.sim.has_fallen()
+        if fallen and not self.fallen:
+            self.falls += 1
+        self.fallen = fallen
+        if self.writer is not None:
+            self.last_pose = self.writer.write(self.sim)
+        if self.show_values:
+            live.publish(self.tree, self.node_values())
+        return self.report()
+
+    def run(self, seconds: float) -> TickReport:
+        """Tick for `seconds` of simulated time (or until the run stops on an error)."""
+        report = self.report()
+        for _ in range(int(round(seconds * self.settings.animation_hz))):
+            report = self.tick()
+            if not report.ok:
+                break
+        self.pause()
+        return report
+
+    def report(self) -> TickReport:
+        return TickReport(self.sim.time, self.real_time_factor, self.fallen, self.falls,
+                          self.error)
+
+    # -- interaction ------------------------------------------------------------------------
+    def push(self, body: str, force, duration: float, heading: bool = False) -> None:
+        """Push `body` with `force` (N, world; or in the character's heading frame)."""
+        force = np.asarray(force, dtype=np.float64)
+        if heading:
+            force = heading_matrix(self.sim.data.xquat[self.sim.index.root_id]) @ force
+        self.sim.push(body, force, duration)
+
+    def distance(self) -> float:
+        """How far the centre of mass has moved over the ground since the start (m)."""
+        return float(np.linalg.norm((self.sim.com_position() - self.start_com)[:2]))
+
+    def node_values(self) -> dict[str, str]:
+        """Each top-level node's value at the last tick, formatted for display."""
+        network = self.network
+        t = network.time
+        if not math.isfinite(t):
+            return {}
+        values = {}
+        for node in self.graph.nodes:
+            evaluator = network.evaluators.get(node.id)
+            if evaluator is None:
+                continue
+            outputs = len(evaluator.kind.outputs)
+            if outputs == 0:
+                value = evaluator.get(0, t) if evaluator.inputs else None
+            elif outputs == 1:
+                value = evaluator.value(t)
+            else:
+                value = tuple(float(evaluator.value(t, i)) for i in range(outputs))
+            values[node.id] = live.format_value(value)
+        return values
+
+    def finish(self) -> None:
+        self.pause()
+        if self.tree is not None:
+            live.clear(self.tree)

@@ -1,0 +1,124 @@
+"""Scene and object settings, and the add-on preferences.
+
+`scene.motionnet` holds what a run uses: the character, the controller tree and the physics
+settings (thesis figure 4.2). `object.motionnet` marks an armature as a MotionNet character and
+carries its character description, so the armature alone is enough to simulate it.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+
+import bpy
+
+from . import _deps
+from .nodes import TREE_IDNAME
+
+
+def _is_character(self, obj) -> bool:
+    return obj.type == "ARMATURE" and obj.motionnet.is_character
+
+
+def _is_controller(self, tree) -> bool:
+    return tree.bl_idname == TREE_IDNAME and not tree.is_group
+
+
+def _assign(self, context) -> None:
+    """The selected character shows the selected controller's curves in the Graph Editor."""
+    if self.character is not None and self.tree is not None:
+        from .fcurves import assign_to_character
+
+        assign_to_character(self.tree, self.character)
+
+
+class MotionNetSceneSettings(bpy.types.PropertyGroup):
+    character: bpy.props.PointerProperty(type=bpy.types.Object, name="Character",
+                                         poll=_is_character, update=_assign,
+                                         description="the armature that is simulated")
+    tree: bpy.props.PointerProperty(type=bpy.types.NodeTree, name="Controller",
+                                    poll=_is_controller, update=_assign,
+                                    description="the motion network that drives it")
+    physics_hz: bpy.props.FloatProperty(name="Physics Rate", default=1200.0, min=60.0,
+                                        max=10000.0, subtype="FREQUENCY",
+                                        description="MuJoCo steps per second (thesis: 1200)")
+    animation_hz: bpy.props.FloatProperty(name="Tick Rate", default=60.0, min=1.0, max=1000.0,
+                                          subtype="FREQUENCY",
+                                          description="network evaluations per second "
+                                          "(thesis: 60); must divide the physics rate")
+    gravity: bpy.props.FloatProperty(name="Gravity", default=9.81, min=0.0, max=100.0,
+                                     unit="ACCELERATION")
+    friction: bpy.props.FloatProperty(name="Friction", default=0.9, min=0.0, max=10.0)
+    stiffness: bpy.props.FloatProperty(name="Global Stiffness", default=1.0, min=0.0, max=10.0,
+                                       description="tracking stiffness multiplier for all "
+                                       "joints (the network's stiffness channel overrides it)")
+    push_force: bpy.props.FloatProperty(name="Push", default=150.0, min=0.0, unit="NONE",
+                                        description="force of a push (N)")
+    push_duration: bpy.props.FloatProperty(name="Push Duration", default=0.2, min=0.01,
+                                           unit="TIME_ABSOLUTE")
+    status: bpy.props.StringProperty(name="Status", description="the last run's summary")
+
+
+class MotionNetObjectSettings(bpy.types.PropertyGroup):
+    is_character: bpy.props.BoolProperty(name="MotionNet Character")
+    character_json: bpy.props.StringProperty(
+        name="Character", description="the physics character description (JSON)")
+    source: bpy.props.StringProperty(name="Source",
+                                     description="where the description came from")
+
+
+def _package() -> str:
+    """The add-on's module name: the extension package in Blender, motionnet_addon in tests."""
+    return _deps.extension_package() or __package__
+
+
+class MotionNetPreferences(bpy.types.AddonPreferences):
+    bl_idname = _package()
+
+    cache_folder: bpy.props.StringProperty(
+        name="Cache Folder", subtype="DIR_PATH",
+        description="where takes, renders and search archives go (empty: the extension's "
+        "user folder)")
+    default_physics_hz: bpy.props.FloatProperty(name="Physics Rate", default=1200.0, min=60.0)
+    default_stiffness: bpy.props.FloatProperty(name="Global Stiffness", default=1.0, min=0.0)
+    new_scene: bpy.props.BoolProperty(name="Add Humanoid in a New Scene", default=True)
+
+    def draw(self, context) -> None:
+        layout = self.layout
+        layout.prop(self, "cache_folder")
+        layout.label(text=f"In use: {cache_folder()}")
+        layout.prop(self, "default_physics_hz")
+        layout.prop(self, "default_stiffness")
+        layout.prop(self, "new_scene")
+
+
+def preferences():
+    """The preferences, or None when the add-on is registered without being enabled (tests)."""
+    addon = bpy.context.preferences.addons.get(_package())
+    return None if addon is None else addon.preferences
+
+
+def cache_folder() -> str:
+    """The folder the add-on writes run-time files to (never the add-on's own folder)."""
+    prefs = preferences()
+    if prefs is not None and prefs.cache_folder:
+        folder = bpy.path.abspath(prefs.cache_folder)
+    elif _deps.extension_package():
+        folder = bpy.utils.extension_path_user(_package(), create=True)
+    else:
+        folder = os.path.join(tempfile.gettempdir(), "motionnet")
+    os.makedirs(folder, exist_ok=True)
+    return folder
+
+
+classes = (MotionNetSceneSettings, MotionNetObjectSettings, MotionNetPreferences)
+
+
+def register() -> None:
+    bpy.types.Scene.motionnet = bpy.props.PointerProperty(type=MotionNetSceneSettings)
+    bpy.types.Object.motionnet = bpy.props.PointerProperty(type=MotionNetObjectSettings)
+
+
+def unregister() -> None:
+    del bpy.types.Object.motionnet
+    del bpy.types.Scene.motionnet

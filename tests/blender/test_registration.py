@@ -1,0 +1,161 @@
+"""Registration, the extension-package import path, and drawing every panel and node."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import bpy
+import pytest
+
+import motionnet_addon
+from motionnet_addon import nodes, panels
+from motionnet_addon.convert import graph_to_tree
+from motionnet_addon.ops_character import add_humanoid
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_register_unregister_register(addon):
+    names = [cls.__name__ for cls in motionnet_addon.classes]
+    assert len(names) == len(set(names))
+    motionnet_addon.unregister()
+    assert not hasattr(bpy.types.Scene, "motionnet")
+    assert bpy.types.Node.bl_rna_get_subclass_py("MotionNetAddNode") is None
+    motionnet_addon.register()
+    assert hasattr(bpy.types.Scene, "motionnet")
+    assert bpy.types.Node.bl_rna_get_subclass_py("MotionNetAddNode") is not None
+    assert hasattr(bpy.ops.motionnet, "simulate")
+
+
+def test_operator_and_class_names_follow_the_conventions():
+    for cls in motionnet_addon.classes:
+        if issubclass(cls, bpy.types.Operator):
+            verb = cls.bl_idname.split(".", 1)[1]
+            assert cls.bl_idname.startswith("motionnet.") and cls.__name__ == \
+                f"MOTIONNET_OT_{verb}"
+        elif issubclass(cls, bpy.types.Panel):
+            assert cls.__name__.startswith("MOTIONNET_PT_")
+
+
+def test_enabling_imports_no_physics():
+    """Heavy imports (MuJoCo, physics) wait for execute(); enabling defines classes only."""
+    code = textwrap.dedent("""
+        import sys
+        import motionnet_addon
+        motionnet_addon.register()
+        heavy = sorted(m for m in sys.modules if m == "mujoco" or m.startswith("physics"))
+        print(heavy)
+    """)
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip().splitlines()[-1] == "[]"
+
+
+def test_works_as_an_extension_package(tmp_path):
+    """Inside Blender the repository root is the package bl_ext.<repo>.motionnet: the add-on
+    must import its siblings from there, and register through the root __init__."""
+    (tmp_path / "bl_ext_test").mkdir()
+    (tmp_path / "bl_ext_test" / "__init__.py").write_text("")
+    (tmp_path / "bl_ext_test" / "motionnet").symlink_to(ROOT)
+    code = textwrap.dedent("""
+        import os, sys
+        assert not any(os.path.isdir(os.path.join(p, "node_tree")) for p in sys.path if p)
+        import importlib
+        extension = importlib.import_module("bl_ext_test.motionnet")
+        extension.register()
+        import bpy
+        import node_tree
+        addon = sys.modules["bl_ext_test.motionnet.motionnet_addon"]
+        print(addon._deps.extension_package(), node_tree.__file__)
+        bpy.ops.motionnet.add_humanoid(new_scene=False)
+        extension.unregister()
+        extension.register()
+        print("ok", len(bpy.context.scene.motionnet.character.data.bones))
+    """)
+    result = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                            text=True)
+    assert result.returncode == 0, result.stderr[-2000:]
+    lines = [line for line in result.stdout.splitlines() if not line.startswith("Info:")]
+    package, node_tree_file = lines[-2].split()
+    assert package == "bl_ext_test.motionnet"
+    assert Path(node_tree_file) == ROOT / "node_tree" / "__init__.py"
+    assert lines[-1] == "ok 15"
+
+
+class FakeLayout:
+    """Stands in for UILayout: records labels and checks every drawn property exists."""
+
+    def __init__(self, log: list) -> None:
+        self.log = log
+        self.alert = self.enabled = True
+
+    def _child(self, *args, **kwargs):
+        return FakeLayout(self.log)
+
+    row = column = box = split = _child
+
+    def prop(self, data, name, **kwargs) -> None:
+        assert name in data.bl_rna.properties or name.startswith('["'), \
+            f"{type(data).__name__} has no property '{name}'"
+
+    def label(self, text="", **kwargs) -> None:
+        self.log.append(text)
+
+    def operator(self, idname, **kwargs):
+        module, name = idname.split(".")
+        assert hasattr(getattr(bpy.ops, module), name), idname
+        return type("Properties", (), {})()
+
+    def template_list(self, listtype, list_id, data, name, active_data, active_name, **kw):
+        assert name in data.bl_rna.properties and active_name in active_data.bl_rna.properties
+
+    def template_ID(self, data, name, **kwargs) -> None:
+        assert name in data.bl_rna.properties
+
+    def menu(self, name, **kwargs) -> None:
+        pass
+
+    def separator(self, **kwargs) -> None:
+        pass
+
+    def context_pointer_set(self, name, value) -> None:
+        pass
+
+
+@pytest.fixture
+def drawn_scene(empty_file, every_kind_graph):
+    add_humanoid(bpy.context, new_scene=False)
+    empty_file.motionnet.tree = graph_to_tree(every_kind_graph)
+    return empty_file
+
+
+def test_every_node_draws(drawn_scene):
+    tree = drawn_scene.motionnet.tree
+    log: list = []
+    for node in tree.nodes:
+        node.draw_buttons(bpy.context, FakeLayout(log))
+        node.draw_buttons_ext(bpy.context, FakeLayout(log))
+    assert "1 F-curve, 4 keys" in log and "2 vector samples" in log
+
+
+def test_every_viewport_panel_draws(drawn_scene):
+    for cls in panels.classes:
+        if issubclass(cls, bpy.types.Panel) and cls.bl_space_type == "VIEW_3D":
+            panel = type("P", (), {"layout": FakeLayout([])})()
+            cls.draw(panel, bpy.context)
+
+
+def test_errors_and_values_draw_on_the_node(drawn_scene):
+    from motionnet_addon import live
+
+    tree = drawn_scene.motionnet.tree
+    node = tree.nodes["gain"]
+    nodes.set_errors(tree, "something is wrong with this node", ("gain",))
+    live.publish(tree, {"gain": "0.100"})
+    log: list = []
+    node.draw_buttons(bpy.context, FakeLayout(log))
+    assert log[:2] == ["something is wrong with this node", "= 0.100"]
+    live.clear(tree)

@@ -1,0 +1,111 @@
+"""Blender tree <-> node_tree.Graph: every node kind, groups and exposed parameters survive."""
+
+from __future__ import annotations
+
+import bpy
+import pytest
+
+from motionnet_addon import nodes
+from motionnet_addon.convert import graph_to_tree, tree_to_graph
+from node_tree.graph import Graph
+from node_tree.json_format import normalised
+from node_tree.kinds import KINDS
+
+
+def test_node_classes_come_from_the_declarations():
+    for kind in KINDS.values():
+        cls = bpy.types.Node.bl_rna_get_subclass_py(nodes.node_idname(kind.name))
+        assert cls.kind_name == kind.name
+        assert cls.bl_description == kind.doc
+
+
+def test_every_kind_round_trips(empty_file, every_kind_graph):
+    tree = graph_to_tree(every_kind_graph, fps=60.0)
+    assert tree_to_graph(tree, fps=60.0) == normalised(every_kind_graph)
+    # the group trees are datablocks of their own, used by the Group nodes
+    leg = tree.nodes["leg"].group_tree
+    assert leg.is_group and leg.group_name == "leg"
+    assert [s.identifier for s in tree.nodes["leg"].inputs] == ["phase", "height"]
+    assert tree.nodes["leg"].inputs["height"].links[0].from_node.name == "gain"
+
+
+def test_doubles_survive_where_blender_floats_would_not(empty_file, every_kind_graph):
+    tree = graph_to_tree(every_kind_graph, fps=60.0)
+    node = tree.nodes["gain"]
+    assert node.value != 0.1  # the RNA view is a C float ...
+    assert tree_to_graph(tree, fps=60.0).node("gain").properties["value"] == 0.1  # ... not so
+
+
+def test_reroutes_and_frames_are_layout_only(empty_file, every_kind_graph):
+    tree = graph_to_tree(every_kind_graph, fps=60.0)
+    frame = tree.nodes.new("NodeFrame")
+    tree.nodes["gain"].parent = frame
+    link = tree.nodes["clamp"].outputs[0].links[0]
+    reroute = tree.nodes.new("NodeReroute")
+    target = link.to_socket
+    tree.links.remove(link)
+    tree.links.new(tree.nodes["clamp"].outputs[0], reroute.inputs[0])
+    tree.links.new(reroute.outputs[0], target)
+    graph = tree_to_graph(tree, fps=60.0)
+    assert {(k.from_node, k.to_node) for k in graph.links} == {
+        (k.from_node, k.to_node) for k in every_kind_graph.links}
+
+
+def test_errors_show_on_the_node(empty_file):
+    graph = Graph()
+    graph.add("a", "Constant", value=1.0)
+    graph.add("m", "Modulation")  # its step input is required and unlinked
+    graph.link("a", "m.first")
+    tree = graph_to_tree(graph, fps=60.0)
+    message = nodes.check_tree(tree)
+    assert "required input 'step'" in message
+    assert tree.nodes["m"].motionnet_error == message
+    assert tree.nodes["a"].motionnet_error == ""
+    step = tree.nodes.new(nodes.node_idname("StepFunction"))
+    tree.links.new(step.outputs[0], tree.nodes["m"].inputs["step"])
+    nodes.check_tree(tree)
+    assert tree.nodes["m"].motionnet_error == ""
+
+
+def test_a_step_into_a_vector_input_is_an_invalid_link(empty_file):
+    tree = bpy.data.node_groups.new("t", nodes.TREE_IDNAME)
+    step = tree.nodes.new(nodes.node_idname("StepFunction"))
+    separate = tree.nodes.new(nodes.node_idname("SeparateVector"))
+    link = tree.links.new(step.outputs[0], separate.inputs[0])
+    nodes.tree_changed(tree)
+    assert not link.is_valid
+
+
+def test_duplicated_trajectory_gets_its_own_curves(empty_file, every_kind_graph):
+    from motionnet_addon import fcurves
+
+    tree = graph_to_tree(every_kind_graph, fps=60.0)
+    original = tree.nodes["swing"]
+    copy = tree.nodes.new(original.bl_idname)
+    copy.copy(original)  # what Shift+D calls
+    assert copy.curve_name != original.curve_name
+    mine = fcurves.node_fcurves(tree, copy.curve_name)
+    assert len(mine) == 1
+    assert tree_to_graph(tree, fps=60.0).node(copy.name).properties["splines"] == \
+        every_kind_graph.node("swing").properties["splines"]
+
+
+def test_failed_conversion_leaves_no_datablocks(empty_file, every_kind_graph):
+    graph = every_kind_graph
+    graph.add("x" * 80, "Time")  # longer than a Blender node name
+    before = (len(bpy.data.node_groups), len(bpy.data.actions))
+    with pytest.raises(Exception, match="cannot be a Blender node name"):
+        graph_to_tree(graph, fps=60.0)
+    assert (len(bpy.data.node_groups), len(bpy.data.actions)) == before
+
+
+def test_a_trajectory_becomes_a_vector_and_back(empty_file):
+    tree = bpy.data.node_groups.new("t", nodes.TREE_IDNAME)
+    node = tree.nodes.new(nodes.node_idname("Trajectory"))
+    tree.nodes.active = node
+    with bpy.context.temp_override(node=node):
+        bpy.ops.motionnet.trajectory_components(vector=True)
+        splines = tree_to_graph(tree).node(node.name).properties["splines"]
+        assert len(splines) == 3 and splines[0] == splines[2]
+        bpy.ops.motionnet.trajectory_components(vector=False)
+    assert len(tree_to_graph(tree).node(node.name).properties["splines"]) == 1

@@ -22,6 +22,7 @@ class ChannelSpec:
     target: str  # "none", "joint", "body" or "optional-joint"
     doc: str
     unit: str = ""
+    source: str = "physics"  # feedback only: "physics", or "device" for live input channels
 
 
 CONTROL_CHANNELS: dict[str, ChannelSpec] = {spec.name: spec for spec in (
@@ -76,6 +77,9 @@ FEEDBACK_CHANNELS: dict[str, ChannelSpec] = {spec.name: spec for spec in (
                 "high while the COM's floor projection is inside the support polygon"),
     ChannelSpec("root_height", "scalar", "none", "pelvis height above the ground", "m"),
     ChannelSpec("heading", "scalar", "none", "yaw of the character frame", "rad"),
+    ChannelSpec("hand_progress", "scalar", "none",
+                "live hand configuration 0..1 from the depth-image network (thesis ch. 6)",
+                source="device"),
 )}
 
 

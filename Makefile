@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test lint bench clean
+.PHONY: setup demo test lint bench extension clean
 
 setup: $(STAMP)
 
@@ -29,5 +29,10 @@ test: setup lint
 bench: setup
 	for b in bench/*.py; do echo "# $$b"; $(PY) $$b || exit 1; done
 
+# One zip per platform (Linux x86-64, Windows x64, macOS arm64) in dist/, wheels bundled:
+# downloads them into wheels/ and rewrites the manifest's platforms/wheels lists.
+extension: setup
+	$(PY) tools/build_extension.py --wheels wheels --out dist --update-manifest
+
 clean:
-	rm -rf $(VENV) dist demo_out
+	rm -rf $(VENV) dist wheels demo_out

@@ -281,6 +281,33 @@ class PoseWriter:
         self._previous = quats
         return basis[:, :3, 3].copy(), quats
 
+    def compute_many(self, positions: np.ndarray, rotations: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """`compute` for a whole recording at once: (T, n, 3) body positions and (T, n, 4)
+        body quaternions in body order give (T, n, 3) locations and (T, n, 4) quaternions.
+
+        One batched computation instead of one per tick is what keeps baking cheap next to
+        simulating; quaternions keep one hemisphere along time so keys interpolate.
+        """
+        steps, count = positions.shape[:2]
+        rotation = quat_to_matrix(rotations.reshape(-1, 4)).reshape(steps, count, 3, 3)
+        pose = np.zeros((steps, count, 4, 4))
+        pose[..., :3, :3] = rotation @ self.offsets
+        pose[..., :3, 3] = positions + np.einsum("tnij,nj->tni", rotation, self.heads)
+        pose[..., 3, 3] = 1.0
+        has_parent = (self.parents >= 0)[None, :, None, None]
+        parent_pose = np.where(has_parent, pose[:, np.maximum(self.parents, 0)], np.eye(4))
+        basis = self._inverse_relative @ np.linalg.inv(parent_pose) @ pose
+        quats = matrix_to_quat(basis[..., :3, :3].reshape(-1, 3, 3)).reshape(steps, count, 4)
+        previous = self._previous
+        for step in range(steps):
+            if previous is not None:
+                flip = np.einsum("ni,ni->n", quats[step], previous) < 0
+                quats[step][flip] *= -1.0
+            previous = quats[step]
+        self._previous = None if previous is None else previous.copy()
+        return basis[..., :3, 3].copy(), quats
+
     def apply(self, locations: np.ndarray, quats: np.ndarray) -> None:
         location = self._location.reshape(-1, 3)
         rotation = self._rotation.reshape(-1, 4)

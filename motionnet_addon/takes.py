@@ -54,17 +54,18 @@ class TakeBaker:
         self.names = [body.name for body in runner.sim.character.bodies]
         count = self.total_ticks + 1
         self.times = np.zeros(count)
-        self.locations = np.zeros((count, len(self.names), 3))
-        self.rotations = np.zeros((count, len(self.names), 4))
+        # raw body poses per tick; the bones' keys are computed in one batch by `finish`
+        self.body_positions = np.zeros((count, len(self.names), 3))
+        self.body_rotations = np.zeros((count, len(self.names), 4))
+        self._body_ids = self.writer.body_ids
         self._record(0)
         self.done = 0
 
     def _record(self, index: int) -> None:
-        sim = self.runner.sim
-        locations, rotations = self.writer.compute(sim.data.xpos, sim.data.xquat)
-        self.times[index] = sim.time
-        self.locations[index] = locations
-        self.rotations[index] = rotations
+        data = self.runner.sim.data
+        self.times[index] = data.time
+        self.body_positions[index] = data.xpos[self._body_ids]
+        self.body_rotations[index] = data.xquat[self._body_ids]
 
     @property
     def progress(self) -> float:
@@ -91,6 +92,8 @@ class TakeBaker:
         obj = self.obj
         name = name or next_take_name(obj)
         count = self.done + 1
+        self.locations, self.rotations = self.writer.compute_many(
+            self.body_positions[:count], self.body_rotations[:count])
         frames = self.frame_start + (self.times[:count] - self.times[0]) * self.fps
         action = bpy.data.actions.new(name)
         slot = action.slots.new("OBJECT", obj.name)

@@ -14,7 +14,8 @@ PACKAGES = {"motionnet_addon", "node_tree", "physics", "robot", "handnet"}
 # package -> the project packages and third-party modules it may import (DESIGN.md "Layers")
 ALLOWED = {
     "node_tree": {"numpy"},
-    "physics": {"node_tree", "mujoco", "numpy"},
+    # dask: optional, only for cluster runs of the sampling search (issue 4)
+    "physics": {"node_tree", "mujoco", "numpy", "dask"},
     "robot": {"numpy", "serial"},
     "handnet": {"numpy", "cv2", "mujoco"},
     "motionnet_addon": {"node_tree", "physics", "robot", "handnet", "numpy", "mujoco",
@@ -23,25 +24,32 @@ ALLOWED = {
 STDLIB = set(__import__("sys").stdlib_module_names)
 
 
-def imported_modules(path: Path) -> list[tuple[int, str]]:
-    """Top-level names of absolute imports in a file (relative imports stay in the package)."""
+def imported_modules(path: Path, root: Path = ROOT) -> list[tuple[int, str]]:
+    """Top-level names a file imports from outside its own top-level package.
+
+    Absolute imports give their first name; a relative import counts only when it climbs above
+    the file's top-level package (`from ..robot import x` in physics/control.py), never when it
+    stays inside it (`from .. import simulation` in physics/search/rollout.py).
+    """
     tree = ast.parse(path.read_text(), filename=str(path))
+    package_depth = len(path.relative_to(root).parts) - 1  # physics/x.py: 1
     found = []
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             found += [(node.lineno, alias.name.split(".")[0]) for alias in node.names]
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             found.append((node.lineno, node.module.split(".")[0]))
-        elif isinstance(node, ast.ImportFrom) and node.level >= 2 and node.module:
-            # `from ..other_package import x` leaves this package for a sibling
-            found.append((node.lineno, node.module.split(".")[0]))
+        elif isinstance(node, ast.ImportFrom) and node.level > package_depth:
+            names = [node.module.split(".")[0]] if node.module else [
+                alias.name for alias in node.names]
+            found += [(node.lineno, name) for name in names]
     return found
 
 
 def violations(package: str, root: Path = ROOT) -> list[str]:
     problems = []
     for path in sorted((root / package).rglob("*.py")):
-        for line, module in imported_modules(path):
+        for line, module in imported_modules(path, root):
             if module in STDLIB or module == "__future__" or module == package:
                 continue
             if module not in ALLOWED[package]:

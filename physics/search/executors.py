@@ -1,0 +1,59 @@
+"""Where rollouts run: worker processes on this machine, or a Dask distributed cluster.
+
+Both are concurrent.futures executors, so the search code is one. Dask is optional (issue 4:
+"the same search runs on an existing distributed engine") and imported only when a scheduler
+address is given; tests/test_layering.py allows it for physics on that ground.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import multiprocessing
+import os
+from collections.abc import Iterator
+from concurrent.futures import Executor, ProcessPoolExecutor
+
+
+def default_workers() -> int:
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+               else os.cpu_count() or 1)
+
+
+def dask_available() -> bool:
+    return importlib.util.find_spec("distributed") is not None
+
+
+@contextlib.contextmanager
+def local_executor(workers: int | None = None) -> Iterator[Executor]:
+    """Spawned worker processes: no inherited MuJoCo or Blender state, same on every OS."""
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers or default_workers(),
+                             mp_context=context) as executor:
+        yield executor
+
+
+@contextlib.contextmanager
+def dask_executor(address: str) -> Iterator[Executor]:
+    """The executor of a Dask client connected to an existing scheduler (`tcp://host:8786`).
+
+    The workers must be able to import node_tree and physics (same code on the cluster).
+    """
+    try:
+        from dask.distributed import Client
+    except ImportError as error:
+        raise RuntimeError("a cluster run needs dask[distributed]; install it or run "
+                           "locally without a scheduler address") from error
+    client = Client(address)
+    try:
+        yield client.get_executor(pure=False)
+    finally:
+        client.close()
+
+
+@contextlib.contextmanager
+def executor_for(workers: int | None = None, address: str | None = None) -> Iterator[Executor]:
+    """A Dask executor given an address, else a local process pool."""
+    manager = dask_executor(address) if address else local_executor(workers)
+    with manager as executor:
+        yield executor

@@ -1,0 +1,110 @@
+"""The search end to end with real worker processes and a real Dask cluster.
+
+The problem is the stand-in lift (controllers/search_demo.json) until the jump exists; runs
+are kept short (12 rollouts of 2.5 s) so the whole file stays around a minute on 2 cores.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from physics.search import Progress, run_search, spec_from_dict
+from physics.search.executors import dask_available
+
+ROOT = Path(__file__).resolve().parent.parent
+CONTROLLERS = ROOT / "controllers"
+BUDGET = 12
+
+
+def small_spec_data() -> dict:
+    data = json.loads((CONTROLLERS / "search_demo_spec.json").read_text())
+    data["controller"] = str(CONTROLLERS / "search_demo.json")
+    data["parameters"][0].update(low=0.5, high=0.8)
+    data["parameters"][1].update(low=0.2, high=0.7)
+    data["search"].update(budget=BUDGET, seed=3, rollout_seconds=2.5, tries_before_growth=3,
+                          k=2, discovery_successes=2, batch=4)
+    return data
+
+
+@pytest.fixture(scope="module")
+def spec():
+    return spec_from_dict(small_spec_data())
+
+
+@pytest.fixture(scope="module")
+def reference(spec, tmp_path_factory):
+    """One uninterrupted local run with 2 worker processes."""
+    path = tmp_path_factory.mktemp("reference") / "archive.jsonl"
+    return path, run_search(spec, path, workers=2)
+
+
+def same(a, b) -> bool:
+    return len(a) == len(b) and all(x.same_outcome(y) for x, y in zip(a, b, strict=True))
+
+
+def test_search_discovers_then_runs_rounds_and_exports(reference) -> None:
+    _, result = reference
+    assert len(result.records) == BUDGET and result.executed == BUDGET
+    phases = [r.phase for r in result.records]
+    assert phases[0] == "discover" and "round" in phases
+    assert result.successes(), "the stand-in problem must yield successes"
+    assert all(not r.fallen for r in result.successes())
+    assert any(r.interpolated for r in result.records)
+    exported = result.parameterised()
+    vector = exported.parameters_for(0.09)
+    assert vector.shape == (2,)
+
+
+def test_interrupted_then_resumed_equals_uninterrupted(spec, reference, tmp_path) -> None:
+    path = tmp_path / "archive.jsonl"
+    seen: list[Progress] = []
+    half = run_search(spec, path, workers=2, progress=lambda p: seen.append(p) or len(seen) < 2)
+    assert half.cancelled and len(half.records) == BUDGET // 3 * 2  # cancelled after 2 batches
+    with open(path, "ab") as file:  # and killed in the middle of writing the next rollout
+        file.write(b'{"index": 8, "phase": "disc')
+    resumed = run_search(spec, path, workers=2, resume=True)
+    assert resumed.executed == BUDGET - len(half.records)
+    assert same(resumed.records, reference[1].records)
+
+
+def test_cancel_by_exception_keeps_the_archive(spec, tmp_path) -> None:
+    from physics.search import SearchCancelled
+
+    def stop(progress: Progress) -> None:
+        raise SearchCancelled
+
+    result = run_search(spec, tmp_path / "a.jsonl", workers=1, budget=2, progress=stop)
+    assert result.cancelled and len(result.records) == 2
+
+
+def test_cli_resume_prints_progress_and_exports(reference, tmp_path) -> None:
+    spec_path = tmp_path / "spec.json"
+    spec_path.write_text(json.dumps(small_spec_data()))
+    archive = tmp_path / "spec.archive.jsonl"
+    archive.write_bytes(reference[0].read_bytes())
+    extra = 4
+    run = subprocess.run([sys.executable, "-m", "physics.search", str(spec_path), "--resume",
+                          "--workers", "2", "--budget", str(BUDGET + extra)],
+                         cwd=ROOT, capture_output=True, text=True, timeout=60,
+                         env=os.environ | {"PYTHONPATH": str(ROOT)})
+    assert run.returncode == 0, run.stderr
+    assert f"rollouts {BUDGET + extra}/{BUDGET + extra}  successes" in run.stdout
+    assert "bounds [" in run.stdout
+    assert (tmp_path / "spec.parameterised.json").exists()
+
+
+@pytest.mark.skipif(not dask_available(), reason="dask[distributed] is not installed: pip "
+                    "install 'dask[distributed]' to test cluster runs")
+def test_dask_cluster_gives_the_same_archive_as_local(spec, reference, tmp_path) -> None:
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(processes=True, n_workers=2, threads_per_worker=1,
+                      dashboard_address=None) as cluster:
+        result = run_search(spec, tmp_path / "cluster.jsonl", address=cluster.scheduler_address)
+    assert same(result.records, reference[1].records)

@@ -10,7 +10,10 @@ from jsonschema import Draft202012Validator
 
 from node_tree.json_format import SCHEMA_PATH, load
 
-CONTROLLERS = sorted((Path(__file__).resolve().parent.parent / "controllers").glob("*.json"))
+CONTROLLERS = sorted(
+    path for path in (Path(__file__).resolve().parent.parent / "controllers").glob("*.json")
+    if "schema_version" in json.loads(path.read_text())  # search specs live beside them
+)
 
 
 def test_there_are_shipped_controllers() -> None:

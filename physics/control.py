@@ -31,6 +31,8 @@ from .support import SupportGeometry
 STANCES = ("left", "right", "double", "none")
 FRAMES = ("parent", "character")
 LOADED_FOOT_N = 20.0  # a foot carrying more than this shares the root torque
+ROOT_HIP_RATIO = 2.5  # default root servo gain over the hip gain (SIMBICON: 3.3-10)
+DEFAULT_ROOT_KP = 1500.0  # N m / rad, when the character has no two legs
 
 
 @dataclass
@@ -90,7 +92,10 @@ class BalanceGains:
     max_integral: float = 0.05  # m s, anti-windup bound of the integral term
     integral_zone: float = 0.05  # m, the integral only accumulates errors smaller than this
     max_accel: float = 3.0  # m/s^2, caps the virtual force at total_mass * max_accel
-    root_kp: float = 1500.0  # N m / rad, virtual root orientation servo
+    # N m / rad, the virtual root orientation servo; None: ROOT_HIP_RATIO times the mean hip
+    # gain of the legs (1500 on the default humanoid), so it scales with the character as its
+    # joints do; 1500 for a character without two legs
+    root_kp: float | None = None
     root_kd: float | None = None  # default 2*sqrt(root_kp)
 
 
@@ -175,6 +180,15 @@ class Controller:
                 index.joint(knee_body.name).dofs, index.joint(hip_body.name).dofs)
         if set(self._legs) != {"left", "right"}:
             self._legs = {}
+        if self.gains.root_kp is not None:
+            self.root_kp = float(self.gains.root_kp)
+        elif self._legs:
+            hips = np.concatenate([leg.hip_dofs for leg in self._legs.values()])
+            self.root_kp = ROOT_HIP_RATIO * float(index.dof_kp[hips].mean())
+        else:
+            self.root_kp = DEFAULT_ROOT_KP
+        self.root_kd = (2.0 * math.sqrt(self.root_kp) if self.gains.root_kd is None
+                        else float(self.gains.root_kd))
         self.on_tick(sim)
 
     # -- 60 Hz: channels to arrays ----------------------------------------------------------
@@ -226,9 +240,8 @@ class Controller:
         if index.free_root:
             self._kp[0:6] = 0.0
             self._kd[0:6] = 0.0
-            self._kp[3:6] = self.gains.root_kp
-            self._kd[3:6] = (2.0 * math.sqrt(self.gains.root_kp) if self.gains.root_kd is None
-                             else self.gains.root_kd)
+            self._kp[3:6] = self.root_kp
+            self._kd[3:6] = self.root_kd
 
         gc_dofs = _cat([index.joint(b).dofs for b in sorted(t.gravity_compensation)])
         self._gc_count = len(gc_dofs)
@@ -357,13 +370,21 @@ class Controller:
             left = forces[self._legs["left"].foot]
             right = forces[self._legs["right"].foot]
             self._double_contact = left > LOADED_FOOT_N and right > LOADED_FOOT_N
+            total = left + right
             if t.stance == "double" or self._double_contact:
-                total = left + right
                 share = 0.5 if total < 1e-6 else left / total
+                shares = (share, 1.0 - share)
+            elif total > LOADED_FOOT_N:
+                # SIMBICON's split by the feet's share of the load: a stance foot that has not
+                # touched down yet (or a swing foot still carrying weight) is not left to
+                # hold the pelvis with a leg in the air
+                shares = (left / total, right / total)
             else:
-                share = 1.0 if t.stance == "left" else 0.0
-            self._hip_share[:3] = share
-            self._hip_share[3:] = 1.0 - share
+                # no foot on the ground: nothing can turn the pelvis, and a hip given its
+                # torque would only fling its leg (SIMBICON's root strength 0 in flight)
+                shares = (0.0, 0.0)
+            self._hip_share[:3] = shares[0]
+            self._hip_share[3:] = shares[1]
         if not self._bal_count:
             self._com_error_integral[:] = 0.0
             return

@@ -1,0 +1,137 @@
+"""Local random search over the walk's parameters, as it was used to tune `WalkParameters`.
+
+    python -m controllers.tuning.search_walk OUT.json [--seed N] [--iterations N] [--start IN.json]
+
+A (1+4) search: each iteration mutates one to three numbers of the best parameter set (knot
+values of the trajectories and scalar gains), simulates the four candidates on two processes
+and keeps the best. A candidate's score rewards the distance walked in 15 s on flat ground, a
+step width of up to 0.18 m (narrow gaits balance badly sideways) and surviving four pushes
+while walking. The best set is written to OUT.json after every improvement; paste its values
+into `WalkParameters` and rerun `python -m controllers.walk_network` to ship it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+from multiprocessing import Pool
+
+import numpy as np
+
+from controllers.walk_network import WalkParameters, build_walk_network
+from controllers.walk_trials import PUSH_SECONDS, walk_simulation
+
+SCALARS = {"step_duration": 0.01, "lean": 0.015, "start_sway": 0.008, "swing_hip_out": 0.015,
+           "sagittal_cd": 0.05, "sagittal_cv": 0.04, "coronal_cd": 0.05, "coronal_cv": 0.04,
+           "ankle_cd": 0.05, "ankle_cv": 0.05, "swing_stiffness": 0.05, "torso_feedback": 0.05}
+KNOTS = ("swing_hip", "swing_knee", "swing_ankle", "stance_knee", "stance_ankle")
+KNOT_SIGMA = 0.04  # rad
+PUSHES = ((7.0, (0.0, 80.0, 0.0)), (7.15, (0.0, -80.0, 0.0)), (7.0, (200.0, 0.0, 0.0)),
+          (7.0, (-150.0, 0.0, 0.0)))
+WIDTH_REWARD = 30.0  # score per metre of median step width, up to MAX_WIDTH
+MAX_WIDTH = 0.18
+
+Vector = dict[str, object]
+
+
+def to_vector(p: WalkParameters) -> Vector:
+    vector: Vector = {name: getattr(p, name) for name in SCALARS}
+    for name in KNOTS:
+        vector[name] = [list(knot) for knot in getattr(p, name)]
+    return vector
+
+
+def from_vector(vector: Vector) -> WalkParameters:
+    changes: dict[str, object] = {name: float(vector[name]) for name in SCALARS}
+    changes["step_duration"] = float(np.clip(changes["step_duration"], 0.24, 0.5))
+    changes["swing_stiffness"] = float(np.clip(changes["swing_stiffness"], 0.3, 1.5))
+    for name in KNOTS:
+        changes[name] = tuple((float(t), float(v)) for t, v in vector[name])
+    return WalkParameters().replace(**changes)
+
+
+def mutate(vector: Vector, rng: random.Random) -> Vector:
+    child = json.loads(json.dumps(vector))
+    for name in rng.sample(list(SCALARS) + list(KNOTS), rng.randint(1, 3)):
+        if name in SCALARS:
+            child[name] += rng.gauss(0.0, SCALARS[name])
+        else:
+            knot = child[name][rng.randrange(len(child[name]))]
+            knot[1] += rng.gauss(0.0, KNOT_SIGMA)
+    return child
+
+
+def trial(p: WalkParameters, seconds: float,
+          push: tuple[float, tuple[float, float, float]] | None = None
+          ) -> tuple[float, bool, list[float]]:
+    """Distance, whether it stayed up, and the step widths after 3 s."""
+    sim = walk_simulation(build_walk_network(p))
+    targets = sim.controller.controller
+    start = sim.com_position()[0]
+    last, widths = None, []
+    for _ in range(int(seconds * sim.animation_hz)):
+        if push is not None and abs(sim.time - push[0]) < 1e-6:
+            sim.push("torso", push[1], PUSH_SECONDS)
+        sim.tick()
+        stance = targets.targets.stance
+        if stance != last and sim.time > 3.0:
+            widths.append(abs(sim.body_position("left_foot")[1]
+                              - sim.body_position("right_foot")[1]))
+        last = stance
+        if sim.has_fallen():
+            return sim.com_position()[0] - start, False, widths
+    return sim.com_position()[0] - start, True, widths
+
+
+def scenario_score(distance: float, survived: bool) -> float:
+    return min(distance, 20.0) if survived else 0.3 * distance - 5.0
+
+
+def evaluate(vector: Vector) -> tuple[float, list]:
+    p = from_vector(vector)
+    distance, survived, widths = trial(p, 15.0)
+    width = float(np.median(widths)) if widths else 0.0
+    total = scenario_score(distance, survived) + WIDTH_REWARD * min(width, MAX_WIDTH)
+    summary: list = [round(distance, 1) if survived else "fell"]
+    if survived and distance > 5.0:
+        for push in PUSHES:
+            pushed, stayed, _ = trial(p, 11.0, push)
+            total += 0.5 * scenario_score(pushed, stayed)
+            summary.append("ok" if stayed else "fell")
+    else:
+        total -= 10.0 * len(PUSHES)
+    summary.append(round(width, 3))
+    return total, summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("out")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--iterations", type=int, default=40)
+    parser.add_argument("--start", help="a parameter set written by an earlier run")
+    args = parser.parse_args(argv)
+    best = to_vector(WalkParameters())
+    if args.start:
+        with open(args.start, encoding="utf-8") as file:
+            best = json.load(file)
+    rng = random.Random(args.seed)
+    with Pool(2) as pool:
+        best_score = pool.apply(evaluate, (best,))
+        print("start", best_score, flush=True)
+        for iteration in range(args.iterations):
+            candidates = [mutate(best, rng) for _ in range(4)]
+            results = pool.map(evaluate, candidates)
+            index = int(np.argmax([score for score, _ in results]))
+            if results[index][0] > best_score[0]:
+                best, best_score = candidates[index], results[index]
+                with open(args.out, "w", encoding="utf-8") as file:
+                    json.dump(best, file, indent=1)
+            print(iteration, [round(score, 1) for score, _ in results], "best",
+                  round(best_score[0], 2), best_score[1], flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

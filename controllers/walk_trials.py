@@ -1,0 +1,149 @@
+"""Run a walk controller on the humanoid and measure it: distance, falls, clearance, pushes.
+
+Shared by `bench/walk_quality.py`, `tests/test_walk.py` and the tuning scripts. A trial is a
+plain simulation driven by the network alone (`NetworkController` with default targets and
+gains), so what it measures is what the JSON file does.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from node_tree.graph import Graph
+from node_tree.network import compile_graph
+from physics.character import Character
+from physics.humanoid import default_humanoid
+from physics.mjcf_build import WorldOptions
+from physics.network_control import NetworkController
+from physics.simulation import SimState, Simulation
+
+PUSH_BODY = "torso"
+PUSH_SECONDS = 0.2
+
+
+@dataclass
+class WalkTrial:
+    """What one run did. `distance` is the COM's travel along the world x axis (forward)."""
+
+    distance: float
+    fell: bool
+    time: float
+    lateral: float
+    clearance: float  # mean over steps of the swing foot's highest lowest-corner height (m)
+    states: list[np.ndarray]  # the physics state at every tick, when recorded
+
+
+def physics_hz(character: Character) -> float:
+    """The physics rate a character needs: 1200 Hz, 2400 Hz for characters smaller than the
+    default humanoid (at 1200 Hz the explicit PD damping of a 0.7-scaled humanoid's feet,
+    kd = 2 sqrt(kp) over their small inertia, is numerically unstable with any controller)."""
+    return 2400.0 if character.total_mass < 0.8 * default_humanoid().total_mass else 1200.0
+
+
+def walk_simulation(graph: Graph, character: Character | None = None,
+                    slope_rad: float = 0.0) -> Simulation:
+    """A simulation of `character` (the default humanoid) driven by `graph`.
+
+    On a slope the feet start pitched to lie flat on the ground.
+    """
+    character = character if character is not None else default_humanoid()
+    sim = Simulation(character, WorldOptions(ground_slope=slope_rad,
+                                             physics_hz=physics_hz(character)))
+    if slope_rad:
+        for foot in character.feet:
+            joint = foot.joint
+            if joint is not None and joint.type == "universal" and joint.axes[0] == (0, 1, 0):
+                sim.data.qpos[sim.index.joint(foot.name).qpos[0]] = -slope_rad
+        sim.forward()
+    sim.controller = NetworkController(sim, compile_graph(graph))
+    return sim
+
+
+def run_walk(graph: Graph, seconds: float, character: Character | None = None,
+             slope_rad: float = 0.0, push: tuple[float, tuple[float, float, float]] | None = None,
+             until_distance: float | None = None, record: bool = False,
+             sim: Simulation | None = None) -> WalkTrial:
+    """Walk for `seconds` (or until the COM has travelled `until_distance` metres forward).
+
+    `push` is (time, force): a 0.2 s push at the torso. Stops at the first fall (pelvis low or
+    a non-foot contact). With `sim`, continues that simulation instead of building one.
+    """
+    sim = sim if sim is not None else walk_simulation(graph, character, slope_rad)
+    start = sim.com_position()
+    clearance = _Clearance(sim)
+    states: list[np.ndarray] = []
+    fell = False
+    end_time = sim.time + seconds
+    while sim.time < end_time - 1e-9:
+        if push is not None and abs(sim.time - push[0]) < 0.5 / sim.animation_hz:
+            sim.push(PUSH_BODY, push[1], PUSH_SECONDS)
+        sim.tick()
+        clearance.update()
+        if record:
+            states.append(sim.snapshot().state)
+        if sim.has_fallen():
+            fell = True
+            break
+        if until_distance is not None and sim.com_position()[0] - start[0] >= until_distance:
+            break
+    end = sim.com_position()
+    return WalkTrial(float(end[0] - start[0]), fell, sim.time, float(end[1] - start[1]),
+                     clearance.mean(), states)
+
+
+class _Clearance:
+    """Per step: the swing foot's highest lowest point, from lift-off to the next step."""
+
+    def __init__(self, sim: Simulation) -> None:
+        self.sim = sim
+        self.controller = sim.controller.controller
+        self.heights: list[float] = []
+        self.stance = None
+        self.highest = 0.0
+
+    def update(self) -> None:
+        stance = self.controller.targets.stance
+        if stance != self.stance:
+            if self.stance in ("left", "right"):
+                self.heights.append(self.highest)
+            self.stance, self.highest = stance, 0.0
+        if stance in ("left", "right"):
+            swing = "right_foot" if stance == "left" else "left_foot"
+            lowest = float(self.controller.support.foot_corners(swing)[:, 2].min())
+            self.highest = max(self.highest, lowest)
+
+    def mean(self) -> float:
+        steps = self.heights[2:]  # skip the start-up's steps
+        return float(np.mean(steps)) if steps else 0.0
+
+
+def survives_push(sim: Simulation, settled: SimState, force: tuple[float, float, float],
+                  watch_seconds: float = 5.0) -> bool:
+    """From `settled`, push the torso for 0.2 s and watch: True if it does not fall."""
+    sim.restore(settled)
+    sim.push(PUSH_BODY, force, PUSH_SECONDS)
+    for _ in range(int(round((PUSH_SECONDS + watch_seconds) * sim.animation_hz))):
+        sim.tick()
+        if sim.has_fallen():
+            return False
+    return True
+
+
+def largest(passes: Callable[[float], bool], low: float, high: float,
+            tolerance: float) -> float:
+    """The largest value in [low, high] for which `passes` holds, by bisection (`low` if even
+    it fails is reported as `low`; `passes` is assumed monotonic)."""
+    if not passes(low):
+        return low
+    if passes(high):
+        return high
+    while high - low > tolerance:
+        middle = 0.5 * (low + high)
+        if passes(middle):
+            low = middle
+        else:
+            high = middle
+    return low

@@ -9,7 +9,8 @@
   right.
 - `max_slope_up_deg`, `max_slope_down_deg`: the steepest ground walked 10 m without falling
   (bisection to 0.25 degrees).
-- `walk_distance_scaled_<s>_m`: 30 s with the same JSON on the humanoid scaled by 0.7 and 1.3.
+- `walk_distance_scaled_<s>_m`: 30 s with the same JSON on the humanoid scaled by 0.7 and 1.3
+  (the 0.7 character is simulated at 2400 Hz: see `controllers.walk_trials.physics_hz`).
 - `deterministic`: 1 if two 10 s runs give the same physics state to the bit at every tick.
 
 `--quick` prints only the first three lines.

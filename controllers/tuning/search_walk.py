@@ -4,16 +4,20 @@
 
 A (1+4) search: each iteration mutates one to three numbers of the best parameter set (knot
 values of the trajectories and scalar gains), simulates the four candidates on two processes
-and keeps the best. A candidate's score rewards the distance walked in 15 s on flat ground, a
-step width of up to 0.18 m (narrow gaits balance badly sideways) and surviving four pushes
-while walking. The best set is written to OUT.json after every improvement; paste its values
-into `WalkParameters` and rerun `python -m controllers.walk_network` to ship it.
+and keeps the best. A candidate's score is the distance walked in 12 s on flat ground (capped
+at 15 m), minus a penalty while the median step width (left foot minus right foot, sideways)
+is below `--min-width`, plus a bonus for each push and slope it survives. Raising
+`--min-width` a little at a time (0.02, 0.06, 0.1, ...) is how the shipped walk got from a
+crossed-feet gait to one with its feet apart. The best set is written to OUT.json after every
+improvement; put its values into `WalkParameters` and rerun `python -m
+controllers.walk_network` to ship it.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import random
 from multiprocessing import Pool
 
@@ -27,10 +31,12 @@ SCALARS = {"step_duration": 0.01, "lean": 0.015, "start_sway": 0.008, "swing_hip
            "ankle_cd": 0.05, "ankle_cv": 0.05, "swing_stiffness": 0.05, "torso_feedback": 0.05}
 KNOTS = ("swing_hip", "swing_knee", "swing_ankle", "stance_knee", "stance_ankle")
 KNOT_SIGMA = 0.04  # rad
-PUSHES = ((7.0, (0.0, 80.0, 0.0)), (7.15, (0.0, -80.0, 0.0)), (7.0, (200.0, 0.0, 0.0)),
-          (7.0, (-150.0, 0.0, 0.0)))
-WIDTH_REWARD = 30.0  # score per metre of median step width, up to MAX_WIDTH
-MAX_WIDTH = 0.18
+TRIALS = ({"push": (7.0, (150.0, 0.0, 0.0))}, {"push": (7.15, (150.0, 0.0, 0.0))},
+          {"push": (7.0, (0.0, 80.0, 0.0))}, {"push": (7.15, (0.0, -80.0, 0.0))},
+          {"push": (7.0, (-120.0, 0.0, 0.0))}, {"slope": math.radians(1.0)},
+          {"slope": -math.radians(1.0)})
+WIDTH_PENALTY = 60.0  # score per metre of median step width below the minimum
+TRIAL_BONUS = 4.0  # score per push or slope trial survived
 
 Vector = dict[str, object]
 
@@ -63,45 +69,40 @@ def mutate(vector: Vector, rng: random.Random) -> Vector:
 
 
 def trial(p: WalkParameters, seconds: float,
-          push: tuple[float, tuple[float, float, float]] | None = None
+          push: tuple[float, tuple[float, float, float]] | None = None, slope: float = 0.0
           ) -> tuple[float, bool, list[float]]:
-    """Distance, whether it stayed up, and the step widths after 3 s."""
-    sim = walk_simulation(build_walk_network(p))
-    targets = sim.controller.controller
+    """Distance, whether it stayed up, and the signed step widths after 3 s."""
+    sim = walk_simulation(build_walk_network(p), slope_rad=slope)
+    controller = sim.controller.controller
     start = sim.com_position()[0]
     last, widths = None, []
     for _ in range(int(seconds * sim.animation_hz)):
         if push is not None and abs(sim.time - push[0]) < 1e-6:
             sim.push("torso", push[1], PUSH_SECONDS)
         sim.tick()
-        stance = targets.targets.stance
+        stance = controller.targets.stance
         if stance != last and sim.time > 3.0:
-            widths.append(abs(sim.body_position("left_foot")[1]
-                              - sim.body_position("right_foot")[1]))
+            widths.append(sim.body_position("left_foot")[1]
+                          - sim.body_position("right_foot")[1])
         last = stance
         if sim.has_fallen():
             return sim.com_position()[0] - start, False, widths
     return sim.com_position()[0] - start, True, widths
 
 
-def scenario_score(distance: float, survived: bool) -> float:
-    return min(distance, 20.0) if survived else 0.3 * distance - 5.0
-
-
-def evaluate(vector: Vector) -> tuple[float, list]:
+def evaluate(job: tuple[Vector, float]) -> tuple[float, list]:
+    vector, min_width = job
     p = from_vector(vector)
-    distance, survived, widths = trial(p, 15.0)
-    width = float(np.median(widths)) if widths else 0.0
-    total = scenario_score(distance, survived) + WIDTH_REWARD * min(width, MAX_WIDTH)
-    summary: list = [round(distance, 1) if survived else "fell"]
+    distance, survived, widths = trial(p, 12.0)
+    width = float(np.median(widths)) if len(widths) > 3 else -0.3
+    total = (min(distance, 15.0) if survived else 0.3 * distance - 5.0)
+    total -= WIDTH_PENALTY * max(0.0, min_width - width)
+    summary: list = [round(distance, 1) if survived else "fell", round(width, 3)]
     if survived and distance > 5.0:
-        for push in PUSHES:
-            pushed, stayed, _ = trial(p, 11.0, push)
-            total += 0.5 * scenario_score(pushed, stayed)
-            summary.append("ok" if stayed else "fell")
-    else:
-        total -= 10.0 * len(PUSHES)
-    summary.append(round(width, 3))
+        for options in TRIALS:
+            stayed = trial(p, 10.0, **options)[1]
+            total += TRIAL_BONUS if stayed else 0.0
+            summary.append(int(stayed))
     return total, summary
 
 
@@ -111,6 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--iterations", type=int, default=40)
     parser.add_argument("--start", help="a parameter set written by an earlier run")
+    parser.add_argument("--min-width", type=float, default=0.12, help="m, step width floor")
     args = parser.parse_args(argv)
     best = to_vector(WalkParameters())
     if args.start:
@@ -118,11 +120,11 @@ def main(argv: list[str] | None = None) -> int:
             best = json.load(file)
     rng = random.Random(args.seed)
     with Pool(2) as pool:
-        best_score = pool.apply(evaluate, (best,))
+        best_score = pool.apply(evaluate, ((best, args.min_width),))
         print("start", best_score, flush=True)
         for iteration in range(args.iterations):
             candidates = [mutate(best, rng) for _ in range(4)]
-            results = pool.map(evaluate, candidates)
+            results = pool.map(evaluate, [(c, args.min_width) for c in candidates])
             index = int(np.argmax([score for score, _ in results]))
             if results[index][0] > best_score[0]:
                 best, best_score = candidates[index], results[index]

@@ -185,16 +185,14 @@ def step_at(keys: tuple[tuple[float, float], ...], periodic: bool, t: float) -> 
         period = times[-1] - times[0]
         cycles = math.floor((t - times[0]) / period)
         offset = cycles * period
-        local = t - offset
         count = len(times) - 1
         # three periods side by side, so a run of one level can be followed across the seams
         times = [times[j] + m * period for m in (-1, 0, 1) for j in range(count)]
         levels = levels[:count] * 3
-        index = count + max(j for j in range(count) if times[count + j] <= local)
+        index = count + max(j for j in range(count) if times[count + j] <= t - offset)
         if len(set(levels)) == 1:
             return Step(levels[0])
     else:
-        local = t
         index = 0 if t < times[0] else max(j for j in range(len(times)) if times[j] <= t)
     level = levels[index]
     first = index
@@ -205,7 +203,6 @@ def step_at(keys: tuple[tuple[float, float], ...], periodic: bool, t: float) -> 
         last += 1
     start = -math.inf if first == 0 and not periodic else times[first] + offset
     end = math.inf if last >= len(times) else times[last] + offset
-    del local
     return Step(level, start, end)
 
 

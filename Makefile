@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test lint bench extension clean
+.PHONY: setup demo test test-blender-lts lint bench extension clean
 
 setup: $(STAMP)
 
@@ -26,6 +26,23 @@ lint: setup
 test: setup lint
 	$(PY) -m pytest -q
 
+# The Blender tests again under an older bpy (the add-on supports 4.4+): its own venv, the same
+# pins but bpy, e.g. `make test-blender-lts BPY=4.4.0`.
+BPY ?= 4.5.17
+LTS_VENV := .venv-bpy-$(BPY)
+
+test-blender-lts: setup
+	test -f $(LTS_VENV)/.installed || { \
+	  $(PYTHON) -m venv $(LTS_VENV) && \
+	  $(LTS_VENV)/bin/python -m pip install --quiet --upgrade pip && \
+	  sed 's/^bpy==.*/bpy==$(BPY)/' $(VENV)/requirements.txt > $(LTS_VENV)/requirements.txt && \
+	  grep -v '^bpy==' requirements.lock > $(LTS_VENV)/lock.txt && \
+	  $(LTS_VENV)/bin/python -m pip install --quiet -r $(LTS_VENV)/requirements.txt \
+	    -c $(LTS_VENV)/lock.txt && \
+	  $(LTS_VENV)/bin/python -m pip install --quiet --no-deps -r $(VENV)/models.txt && \
+	  touch $(LTS_VENV)/.installed; }
+	$(LTS_VENV)/bin/python -m pytest -q -p no:cacheprovider tests/blender
+
 bench: setup
 	for b in bench/*.py; do echo "# $$b"; $(PY) $$b || exit 1; done
 
@@ -35,4 +52,4 @@ extension: setup
 	$(PY) tools/build_extension.py --wheels wheels --out dist --update-manifest
 
 clean:
-	rm -rf $(VENV) dist wheels demo_out
+	rm -rf $(VENV) .venv-bpy-* dist wheels demo_out

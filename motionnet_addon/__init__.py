@@ -46,12 +46,23 @@ classes: tuple = tuple(cls for module in MODULES for cls in module.classes)
 def register() -> None:
     import bpy
 
-    for cls in classes:
-        bpy.utils.register_class(cls)
+    # Blender calls the tree's update while its classes are (re)registered, on 4.5 with a tree
+    # whose Python class is not yet found (a crash when the callback touches it): no updates
+    # until every class is in place, then one pass over the trees.
+    with nodes.updates_suspended():
+        for cls in classes:
+            bpy.utils.register_class(cls)
+    try:
+        trees = nodes.motionnet_trees()
+    except AttributeError:  # bpy.data is restricted while Blender starts: no trees yet
+        trees = []
+    for tree in trees:
+        nodes.tree_changed(tree)
     for module in MODULES:
         hook = getattr(module, "register", None)
         if hook is not None:
             hook()
+    _unregister_at_exit_on_bpy_4(bpy)
 
 
 def unregister() -> None:
@@ -61,5 +72,49 @@ def unregister() -> None:
         hook = getattr(module, "unregister", None)
         if hook is not None:
             hook()
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+    with nodes.updates_suspended():
+        for cls in reversed(classes):
+            bpy.utils.unregister_class(cls)
+    _exit_hook["registered"] = False
+
+
+_exit_hook = {"registered": False, "installed": False}
+
+
+def _unregister_at_exit_on_bpy_4(bpy) -> None:
+    """Work around an exit hang of Blender 4.5 as a Python module (pip's bpy 4.5.x; not 5.0,
+    not the Blender application): bpy stops its audio thread only when the bpy module object is
+    freed, and if anything still reaches it at interpreter exit (a registered class, a pending
+    bpy.app timer, a tree's Python object, a callback whose globals hold `bpy`) the process
+    waits for that thread forever in a C++ static destructor (Blender #146640). So there, at
+    exit, do what Blender's own exit would and then some: drop the pending timers, disable or
+    unregister the add-on, remove the MotionNet trees (the file is being discarded) and take
+    `bpy` out of this package's module globals."""
+    _exit_hook["registered"] = True
+    if bpy.app.version >= (5, 0, 0) or bpy.app.binary_path or _exit_hook["installed"]:
+        return
+    import atexit
+    import sys
+
+    def release_at_exit() -> None:
+        joint_gains.cancel_pending_syncs()
+        enabled = bpy.context.preferences.addons.keys()
+        owners = [name for name in enabled if __name__.startswith(name + ".")]
+        try:
+            if owners:  # enabled as an extension
+                bpy.ops.preferences.addon_disable(module=owners[0])
+            elif _exit_hook["registered"]:
+                unregister()
+            # unregistered, the trees are NodeTreeUndefined
+            ours = (nodes.TREE_IDNAME, "NodeTreeUndefined")
+            bpy.data.batch_remove([tree for tree in bpy.data.node_groups
+                                   if tree.bl_idname in ours])
+        finally:
+            for name, module in list(sys.modules.items()):
+                if name == __name__ or name.startswith(__name__ + "."):
+                    namespace = vars(module)
+                    for key in [key for key, value in namespace.items() if value is bpy]:
+                        namespace[key] = None
+
+    atexit.register(release_at_exit)
+    _exit_hook["installed"] = True

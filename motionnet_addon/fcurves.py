@@ -68,12 +68,24 @@ def tree_action(tree, create: bool = False):
     return action, slot
 
 
+def _ensure_channelbag_for_slot(action, slot):
+    """Blender 4.4/4.5 lack `anim_utils.action_ensure_channelbag_for_slot` (added in 5.0);
+    this is its body: the first layer's first keyframe strip, made if missing."""
+    layer = action.layers[0] if len(action.layers) else action.layers.new("Layer")
+    strip = layer.strips[0] if len(layer.strips) else layer.strips.new(type="KEYFRAME")
+    return strip.channelbag(slot, ensure=True)
+
+
+ensure_channelbag_for_slot = getattr(anim_utils, "action_ensure_channelbag_for_slot",
+                                     _ensure_channelbag_for_slot)
+
+
 def channelbag(tree, create: bool = False):
     action, slot = tree_action(tree, create)
     if slot is None:
         return None
     if create:
-        return anim_utils.action_ensure_channelbag_for_slot(action, slot)
+        return ensure_channelbag_for_slot(action, slot)
     return anim_utils.action_get_channelbag_for_slot(action, slot)
 
 

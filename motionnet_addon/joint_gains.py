@@ -150,7 +150,7 @@ def reset(obj) -> int:
     return changed
 
 
-_PENDING: set[str] = set()
+_PENDING: dict = {}  # object name -> its timer function, not run yet
 
 
 def request_sync(obj) -> None:
@@ -158,15 +158,25 @@ def request_sync(obj) -> None:
     name = obj.name
     if name in _PENDING:
         return
-    _PENDING.add(name)
 
     def run() -> None:
-        _PENDING.discard(name)
+        _PENDING.pop(name, None)
         target = bpy.data.objects.get(name)
         if target is not None and target.type == "ARMATURE" and target.motionnet.is_character:
             sync(target)
 
+    _PENDING[name] = run
     bpy.app.timers.register(run, first_interval=0.0)
+
+
+def cancel_pending_syncs() -> None:
+    """Drop the timers not run yet: after unregister they would find no properties, and
+    Blender 4.5 as a Python module hangs at exit on a pending timer (background Blender never
+    runs them)."""
+    for run in _PENDING.values():
+        if bpy.app.timers.is_registered(run):
+            bpy.app.timers.unregister(run)
+    _PENDING.clear()
 
 
 # -- the list items: views of the JSON ------------------------------------------------------
@@ -347,4 +357,4 @@ def unregister() -> None:
     del bpy.types.Object.motionnet_joint_gains_index
     del bpy.types.Object.motionnet_joint_gains
     _CACHE.clear()
-    _PENDING.clear()
+    cancel_pending_syncs()

@@ -87,7 +87,9 @@ class MotionNetTree(bpy.types.NodeTree):
     exposed_index: bpy.props.IntProperty()
 
     def update(self) -> None:
-        if not _suspended:
+        # While the add-on is disabled or re-enabled Blender may call this on a tree whose
+        # Python class is gone, without the properties above: nothing to keep current then.
+        if not _suspended and hasattr(self, "is_group"):
             tree_changed(self)
 
 

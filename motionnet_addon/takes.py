@@ -13,12 +13,25 @@ import re
 
 import bpy
 import numpy as np
-from bpy_extras import anim_utils
 
+from .fcurves import ensure_channelbag_for_slot
 from .runner import SimulationRunner
 
 TAKE_NAME = re.compile(r"Take (\d+)$")
 _LINEAR = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["LINEAR"].value
+
+# Blender 5.0's `fcurves.new` takes the group; 4.4/4.5 have no `group_name` parameter
+_FCURVES_NEW_HAS_GROUP = "group_name" in bpy.types.ActionChannelbagFCurves.bl_rna.functions[
+    "new"].parameters
+
+
+def _new_grouped_fcurve(bag, path: str, index: int, group: str):
+    """An F-curve of `bag` in the channel group `group` (made on first use)."""
+    if _FCURVES_NEW_HAS_GROUP:
+        return bag.fcurves.new(path, index=index, group_name=group)
+    fcurve = bag.fcurves.new(path, index=index)
+    fcurve.group = bag.groups.get(group) or bag.groups.new(group)
+    return fcurve
 
 
 def next_take_name(obj) -> str:
@@ -97,7 +110,7 @@ class TakeBaker:
         frames = self.frame_start + (self.times[:count] - self.times[0]) * self.fps
         action = bpy.data.actions.new(name)
         slot = action.slots.new("OBJECT", obj.name)
-        bag = anim_utils.action_ensure_channelbag_for_slot(action, slot)
+        bag = ensure_channelbag_for_slot(action, slot)
         co = np.empty(2 * count, np.float32)
         co[0::2] = frames
         interpolation = np.full(count, _LINEAR, np.int32)
@@ -106,8 +119,8 @@ class TakeBaker:
             for path, values in (("location", self.locations), ("rotation_quaternion",
                                                                  self.rotations)):
                 for index in range(values.shape[2]):
-                    fcurve = bag.fcurves.new(f'pose.bones["{quoted}"].{path}', index=index,
-                                             group_name=bone)
+                    fcurve = _new_grouped_fcurve(bag, f'pose.bones["{quoted}"].{path}', index,
+                                                 bone)
                     fcurve.keyframe_points.add(count)
                     co[1::2] = values[:count, column, index]
                     fcurve.keyframe_points.foreach_set("co", co)

@@ -11,7 +11,6 @@ from __future__ import annotations
 import bpy
 import numpy as np
 import pytest
-from bpy_extras import anim_utils
 
 from node_tree.spline import (
     CYCLE_MODES,
@@ -35,9 +34,11 @@ HANDLE_TOLERANCE = 1e-6
 @pytest.fixture(scope="module")
 def channelbag():
     """A channelbag of a fresh layered action (Blender 5.0 has no `Action.fcurves`)."""
+    from motionnet_addon.fcurves import ensure_channelbag_for_slot
+
     action = bpy.data.actions.new("spline_vs_fcurve")
     slot = action.slots.new("OBJECT", "spline_test")
-    yield anim_utils.action_ensure_channelbag_for_slot(action, slot)
+    yield ensure_channelbag_for_slot(action, slot)
     bpy.data.actions.remove(action)
 
 

@@ -27,7 +27,7 @@ from physics.search.executors import dask_available, local_executor  # noqa: E40
 from physics.search.rollout import RolloutTask, run_rollout  # noqa: E402
 
 HELD_OUT = 50
-SPEED_ROLLOUTS = 8
+SPEED_ROLLOUTS = 16
 
 
 def tasks(spec, vectors) -> list[RolloutTask]:

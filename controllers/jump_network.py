@@ -56,25 +56,25 @@ class JumpParameters:
     push_shoulder: float = -2.4806  # arms forward and up
     tuck_hip: float = -1.2618
     tuck_knee: float = 0.8846
-    tuck_ankle: float = -0.5319
+    tuck_ankle: float = -0.4539
     tuck_lean: float = 0.038
     tuck_shoulder: float = -1.0226
-    flight_hip: float = -0.235  # thigh angle in the character frame in flight (rad, forward)
+    flight_hip: float = -0.2017  # thigh angle in the character frame in flight (rad, forward)
     flight_hip_cv: float = -0.2488  # rad per m/s of forward COM velocity: faster, feet further
     push_stiffness: float = 2.247
     flight_stiffness: float = 0.9152
-    landing_stiffness: float = 0.8337
+    landing_stiffness: float = 0.7442
     crouch_toe_heel_ratio: float = 0.6715  # where the crouch keeps the COM along the feet
-    landing_hip: float = -1.1637
+    landing_hip: float = -1.1464
     landing_knee: float = 1.0361
     landing_ankle: float = -0.1318
-    landing_lean: float = -0.1978
-    landing_shoulder: float = -0.618
+    landing_lean: float = -0.2285
+    landing_shoulder: float = -0.7267
     landing_force: float = 150.0  # N on the feet that counts as landed
     landing_toe_heel_ratio: float = 0.5
     elbow: float = 0.4
-    settle_time: float = 0.8095  # s after landing before standing up
-    rise_time: float = 1.4462  # s to blend from the landing posture to standing
+    settle_time: float = 0.9183  # s after landing before standing up
+    rise_time: float = 1.5926  # s to blend from the landing posture to standing
 
     def replace(self, **changes) -> JumpParameters:
         return dataclasses.replace(self, **changes)
@@ -143,9 +143,15 @@ def build_jump_network(p: JumpParameters = JumpParameters()) -> Graph:
     g.link("feet force", "on the ground.a")
     b.steps("after take-off", ((0.0, 0.0), (p.take_off + 0.1, 1.0)),
             label="high once the feet can have left the ground")
-    # landed: after take-off and on the ground (Switch of two steps: a logical and)
+    # touched down: after take-off and on the ground (Switch of two steps: a logical and);
+    # landed latches it, so a bounce or a light foot while standing up never means "in the
+    # air" again (which turned the balance off and swung the legs forward)
     b.steps("never", ((0.0, 0.0),))
-    b.switch("landed", "after take-off", "on the ground", "never")
+    b.switch("touched down", "after take-off", "on the ground", "never")
+    g.add("time touched down", "Accumulate", label="seconds on the ground after take-off")
+    g.link("touched down", "time touched down")
+    g.add("landed", "Compare", operation=">", threshold=0.0)
+    g.link("time touched down", "landed.a")
 
     # -- trajectories, shared by both legs (the jump is left-right symmetric) ---------------
     for part, standing in (("hip", 0.0), ("knee", 0.1), ("ankle", 0.0), ("shoulder", 0.0),
@@ -261,9 +267,7 @@ def _cost_and_objective(g: Graph, b: NetworkBuilder) -> None:
 
 # the parameters the shipped search spec varies, with initial bounds and hard limits; the
 # others are held within +-HELD of the controller's values
-SEARCHED = {("lean trajectory", "splines[0].keys[1].value"): (0.4, 0.65, 0.2, 1.0),
-            ("flight hip cv", "value"): (-0.35, 0.0, -1.0, 0.5),
-            ("lean trajectory", "splines[0].keys[2].value"): (-0.3, 0.0, -0.4, 0.4)}
+SEARCHED = {("lean trajectory", "splines[0].keys[1].value"): (0.42, 0.56, 0.36, 0.62)}
 HELD = 0.002
 
 
@@ -284,9 +288,9 @@ def search_spec(graph: Graph) -> dict:
     return {
         "version": 1, "controller": JUMP_JSON.name, "parameters": parameters,
         "cost": {"result": "cost", "max": 10.0},
-        "objective": {"names": ["jump distance"], "range": [[0.45, 0.75]], "tolerance": 0.05},
-        "search": {"budget": 200, "seed": 1, "rollout_seconds": 4.0, "tries_before_growth": 8,
-                   "growth": 0.25, "k": 4, "batch": 4, "round_spread": 0.05,
+        "objective": {"names": ["jump distance"], "range": [[0.52, 0.82]], "tolerance": 0.05},
+        "search": {"budget": 200, "seed": 1, "rollout_seconds": 5.0, "tries_before_growth": 8,
+                   "growth": 0.25, "k": 8, "smoothing": 1.0, "batch": 4, "round_spread": 0.05,
                    "kernel": "gaussian"},
     }
 

@@ -48,4 +48,4 @@ def test_the_shipped_search_spec_is_the_built_one_and_loads() -> None:
     spec = load_spec(JUMP_SEARCH_SPEC)
     assert spec.objective_names == ("jump distance",)
     low, high = spec.objective_range[0]
-    assert high - low >= 0.3  # the objective range: at least 0.3 m wide
+    assert high - low >= 0.3 - 1e-9  # the objective range: at least 0.3 m wide

@@ -37,6 +37,7 @@ def test_the_demo_spec_loads_with_the_controllers_exposed_parameters() -> None:
     (lambda d: d["objective"].update(tolerance=0), "$.objective.tolerance"),
     (lambda d: d["search"].update(budget=0), "$.search.budget"),
     (lambda d: d["search"].update(kernel="cubic"), "$.search.kernel"),
+    (lambda d: d["search"].update(smoothing=-0.5), "$.search.smoothing"),
     (lambda d: d["search"].update(tries=3), "$.search.tries"),
     (lambda d: d["parameters"][1].update(node="ankle"), "$.parameters[1]"),
     (lambda d: d["parameters"][0].update(limit_high=0.4), "$.parameters[0]"),
@@ -67,6 +68,19 @@ def test_rbf_reproduces_its_examples_and_a_linear_map(kernel: str) -> None:
     for q, expected in zip(x, y, strict=True):
         assert np.allclose(interpolate(x, y, q, 6, kernel), expected, atol=1e-5)
     assert np.allclose(interpolate(x, y, [0.55], 4, kernel), [2.1, -0.55], atol=1e-3)
+
+
+def test_smoothing_keeps_noisy_neighbours_from_swinging_the_fit() -> None:
+    """Two nearly equal objectives from rather different parameters (a noisy physical
+    outcome): the exact interpolant swings far outside the examples between them, the
+    smoothed one stays near their linear trend."""
+    x = np.array([[0.50], [0.51], [0.60], [0.70]])
+    y = np.array([[0.40], [0.50], [0.50], [0.60]])
+    for query, low, high in ((0.45, 0.35, 0.45), (0.55, 0.45, 0.52), (0.65, 0.52, 0.58)):
+        exact = interpolate(x, y, [query], 4)[0]
+        smooth = interpolate(x, y, [query], 4, smoothing=1.0)[0]
+        assert abs(exact - (low + high) / 2) > 0.15  # -0.19, 0.68, 0.39
+        assert low <= smooth <= high
 
 
 def test_parameterised_controller_round_trips(tmp_path: Path) -> None:

@@ -23,12 +23,15 @@ def _kernel(r: np.ndarray, kind: str, scale: float) -> np.ndarray:
 
 
 def interpolate(objectives, parameters, query, k: int, kernel: str = "gaussian",
-                widths=None) -> np.ndarray:
+                widths=None, smoothing: float = 0.0) -> np.ndarray:
     """Parameters for `query` from the k nearest (objective, parameters) examples.
 
     Objectives are compared after dividing by `widths` (the objective range), so distance and
     height weigh alike. A linear polynomial term keeps the interpolant sensible between and
     beyond the examples; a small ridge keeps duplicate examples from making it singular.
+    `smoothing` adds to that ridge: a physical outcome is noisy (two nearly equal objectives
+    can come from rather different parameters), and an exact interpolant through such pairs
+    swings far outside them; with smoothing the fit tends to the linear trend of the k.
     """
     x = np.atleast_2d(np.asarray(objectives, dtype=float))
     y = np.atleast_2d(np.asarray(parameters, dtype=float))
@@ -49,7 +52,7 @@ def interpolate(objectives, parameters, query, k: int, kernel: str = "gaussian",
     spacing = np.where(pairwise > 0, pairwise, np.inf).min(axis=1)
     scale = float(np.mean(spacing[np.isfinite(spacing)])) if np.isfinite(spacing).any() else 1.0
     scale = max(scale, 1e-9) * 2.0
-    phi = _kernel(pairwise, kernel, scale) + 1e-8 * np.eye(n)
+    phi = _kernel(pairwise, kernel, scale) + (1e-8 + smoothing) * np.eye(n)
     poly = np.hstack([np.ones((n, 1)), x]) if n > dim + 1 else np.ones((n, 1))
     m = poly.shape[1]
     system = np.block([[phi, poly], [poly.T, np.zeros((m, m))]])
@@ -71,6 +74,7 @@ class ParameterisedController:
     examples: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...]
     k: int
     kernel: str = "gaussian"
+    smoothing: float = 0.0
 
     def parameters_for(self, objective) -> np.ndarray:
         """The interpolated parameter vector for an objective, clipped to the limits."""
@@ -82,7 +86,7 @@ class ParameterisedController:
             raise ValueError("the archive holds no successful examples")
         widths = [high - low for low, high in self.objective_range]
         vector = interpolate([e[0] for e in self.examples], [e[1] for e in self.examples],
-                             objective, self.k, self.kernel, widths)
+                             objective, self.k, self.kernel, widths, self.smoothing)
         low = [p.get("limit_low", -np.inf) for p in self.parameters]
         high = [p.get("limit_high", np.inf) for p in self.parameters]
         return np.clip(vector, low, high)
@@ -100,7 +104,8 @@ class ParameterisedController:
                 "controller": self.controller, "parameters": list(self.parameters),
                 "objective": {"names": list(self.objective_names),
                               "range": [list(r) for r in self.objective_range]},
-                "interpolation": {"k": self.k, "kernel": self.kernel},
+                "interpolation": {"k": self.k, "kernel": self.kernel,
+                                  "smoothing": self.smoothing},
                 "examples": [{"objective": list(o), "parameters": list(p)}
                              for o, p in self.examples]}
 
@@ -123,7 +128,8 @@ class ParameterisedController:
                        objective_names=tuple(data["objective"]["names"]),
                        objective_range=tuple(tuple(r) for r in data["objective"]["range"]),
                        examples=examples, k=int(data["interpolation"]["k"]),
-                       kernel=data["interpolation"]["kernel"])
+                       kernel=data["interpolation"]["kernel"],
+                       smoothing=float(data["interpolation"].get("smoothing", 0.0)))
         except (KeyError, TypeError, ValueError, AttributeError) as error:
             if isinstance(error, FormatError):
                 raise

@@ -102,7 +102,7 @@ def _plan_batch(spec: SearchSpec, state: _State, first: int, size: int) -> list[
     target = _rng(spec.seed, first, 1).uniform(ranges[:, 0], ranges[:, 1])
     start = interpolate([r.objective for r in state.successes],
                         [r.parameters for r in state.successes], target, spec.k, spec.kernel,
-                        ranges[:, 1] - ranges[:, 0])
+                        ranges[:, 1] - ranges[:, 0], spec.smoothing)
     start = np.clip(start, limit_low, limit_high)
     plans = [_Plan(first, ROUND, tuple(float(v) for v in start),
                    tuple(float(v) for v in target), True)]
@@ -226,4 +226,4 @@ def parameterised_controller(spec: SearchSpec, records) -> ParameterisedControll
         controller=graph_to_dict(loads(spec.controller_text)), parameters=tuple(parameters),
         objective_names=spec.objective_names, objective_range=spec.objective_range,
         examples=tuple((r.objective, r.parameters) for r in records if r.success),
-        k=spec.k, kernel=spec.kernel)
+        k=spec.k, kernel=spec.kernel, smoothing=spec.smoothing)

@@ -19,7 +19,7 @@ DESCRIPTOR_PREFIXES = ("max_height:", "final_height:")
 KERNELS = ("gaussian", "thin_plate")
 _TOP = ("version", "controller", "parameters", "cost", "objective", "networks", "search")
 _SEARCH = ("budget", "seed", "rollout_seconds", "tries_before_growth", "growth", "k", "batch",
-           "round_spread", "kernel", "discovery_successes")
+           "round_spread", "kernel", "smoothing", "discovery_successes")
 
 
 @dataclass(frozen=True)
@@ -55,6 +55,7 @@ class SearchSpec:
     batch: int = 4
     round_spread: float = 0.1
     kernel: str = "gaussian"
+    smoothing: float = 0.0  # ridge of the RBF fit (rbf.interpolate): 0 interpolates exactly
     discovery_successes: int = 0
     source: dict = field(default_factory=dict, compare=False)
 
@@ -86,11 +87,14 @@ def _object(value: object, path: str, allowed: tuple[str, ...]) -> dict:
     return value
 
 
-def _number(value: object, path: str, positive: bool = False) -> float:
+def _number(value: object, path: str, positive: bool = False,
+            minimum: float | None = None) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise FormatError(path, f"expected a finite number, got {value!r}")
     if positive and value <= 0:
         raise FormatError(path, f"must be positive, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise FormatError(path, f"must be at least {minimum:g}, got {value!r}")
     return float(value)
 
 
@@ -202,6 +206,7 @@ def spec_from_dict(data: object, base: str | Path = ".") -> SearchSpec:
             ("k", lambda v, p: _integer(v, p, 1)),
             ("batch", lambda v, p: _integer(v, p, 1)),
             ("round_spread", lambda v, p: _number(v, p, positive=True)),
+            ("smoothing", lambda v, p: _number(v, p, minimum=0.0)),
             ("discovery_successes", lambda v, p: _integer(v, p, 0))):
         if key in search:
             options[key] = reader(search[key], f"$.search.{key}")

@@ -185,6 +185,8 @@ def step_at(keys: tuple[tuple[float, float], ...], periodic: bool, t: float) -> 
         period = times[-1] - times[0]
         cycles = math.floor((t - times[0]) / period)
         offset = cycles * period
+        if t - offset < times[0]:  # rounding (t a hair below a key, -5e-324) left it a cycle on
+            offset -= period
         count = len(times) - 1
         # three periods side by side, so a run of one level can be followed across the seams
         times = [times[j] + m * period for m in (-1, 0, 1) for j in range(count)]

@@ -86,6 +86,8 @@ def test_step_boundaries_belong_to_the_step_that_starts() -> None:
         1.0, 0.0, 0.5)
     seam = step_at(((0.0, 1.0), (0.3, 0.0), (0.6, 1.0), (1.0, 1.0)), True, 0.7)
     assert seam.level == 1.0 and seam.start == 0.6 and seam.end == pytest.approx(1.3)
+    # a hair before a key: (t - first) / period rounds to -0.0, a cycle too late
+    assert step_at(((0.0, 1.0), (1.0, 0.0), (2.0, 0.0)), True, -5e-324) == Step(0.0, -1.0, 0.0)
 
 
 levels = st.lists(st.sampled_from([0.0, 1.0]), min_size=2, max_size=6)

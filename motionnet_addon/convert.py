@@ -1,13 +1,20 @@
 """MotionNet tree <-> node_tree.Graph, lossless for nodes, links, properties, exposed
-parameters and groups.
+parameters, groups and the layout.
 
 The Graph is what the physics runs and what JSON stores; the tree is how the animator sees it.
-Reroutes are followed and frames skipped (layout only); muted links are dropped. Each group is a
-group tree (`is_group`), referenced by Group nodes and listed in the controller's `groups`.
-Node locations travel as `Node.location` (the absolute editor location, so a node inside a
-frame keeps its place when the frame is dropped); `graph_to_tree` puts nodes there and lays
-out the nodes without one in columns by depth, below the placed ones. Blender keeps locations
-as float32: tree -> Graph -> tree is exact, Graph -> tree rounds to float32.
+Muted links are dropped. Each group is a group tree (`is_group`), referenced by Group nodes and
+listed in the controller's `groups`. Layout (which the engine ignores) travels too: node
+locations as `Node.location`, frames as `Graph.frames` (label, size, label size, shrink, parent
+frame, the nodes directly inside), reroutes as `Graph.reroutes`, and the reroutes a link is
+drawn through as `Link.via` (a link's ends are always real sockets: reroutes are followed
+upstream). Every location is Blender's absolute one (`location_absolute`), for nodes, frames
+and reroutes alike, so nothing moves when frames are nested differently. `graph_to_tree` builds
+each reroute and each shared reroute segment once, parents nodes, reroutes and frames, puts
+them at their locations and lays out the nodes without one in columns by depth, below the
+placed ones. Only links from a real output to a real input exist in a Graph, so a reroute no
+real output feeds, or one leading to no input, comes back unconnected; layout the graph no
+longer fits (`pruned_layout`) is left out. Blender keeps locations and sizes as float32:
+tree -> Graph -> tree is exact, Graph -> tree rounds to float32.
 """
 
 from __future__ import annotations
@@ -16,7 +23,16 @@ from collections import deque
 
 import bpy
 
-from node_tree.graph import ExposedParameter, Graph, Group, Link, Node
+from node_tree.graph import (
+    ExposedParameter,
+    Frame,
+    Graph,
+    Group,
+    Link,
+    Node,
+    Reroute,
+    pruned_layout,
+)
 from node_tree.kinds import KINDS
 
 from . import exact, fcurves, node_props
@@ -30,6 +46,7 @@ from .nodes import (
 )
 
 LAYOUT_DX, LAYOUT_DY = 260.0, 200.0
+LAYOUT_IDNAMES = ("NodeFrame", "NodeReroute")
 
 
 # -- tree -> Graph ---------------------------------------------------------------------------
@@ -38,13 +55,13 @@ def tree_to_graph(tree, fps: float | None = None) -> Graph:
     ctx = node_props.Context(fcurves.scene_fps() if fps is None else fps)
     graph = Graph(name=tree.controller_name if not tree.is_group else node_props.group_name(tree),
                   description=tree.description)
-    graph.nodes, graph.links = _read_body(tree, ctx)
+    _read_body(tree, ctx, graph)
     for group_tree in _groups_of(tree):
         name = node_props.group_name(group_tree)
         if name in graph.groups:
             raise ConversionError(f"two group trees are both called '{name}'")
         inner = Graph()  # as JSON reads it: a group's graph has no name of its own
-        inner.nodes, inner.links = _read_body(group_tree, ctx)
+        _read_body(group_tree, ctx, inner)
         graph.groups[name] = Group(name, inner, group_interface(group_tree, "GroupInput"),
                                    group_interface(group_tree, "GroupOutput"),
                                    group_tree.description)
@@ -70,41 +87,55 @@ def _groups_of(tree) -> list:
     return found
 
 
-def _read_body(tree, ctx: node_props.Context) -> tuple[list[Node], list[Link]]:
-    nodes = []
+def _read_body(tree, ctx: node_props.Context, graph: Graph) -> None:
+    """The tree's nodes, links, frames and reroutes into `graph`."""
+    members: dict[str, list[str]] = {}
     for node in tree.nodes:
-        if node.bl_idname in ("NodeFrame", "NodeReroute"):
+        x, y = node.location_absolute
+        location = (float(x), float(y))
+        parent = node.parent.name if node.parent is not None else None
+        if node.bl_idname == "NodeFrame":
+            graph.frames.append(Frame(node.name, node.label, location,
+                                      (float(node.width), float(node.height)), parent, (),
+                                      int(node.label_size), bool(node.shrink)))
+            continue
+        if node.bl_idname == "NodeReroute":
+            graph.reroutes.append(Reroute(node.name, location, parent))
             continue
         if not is_motionnet_node(node):
             raise ConversionError(f"tree '{tree.name}': node '{node.name}' ({node.bl_idname}) "
                                   f"is not a MotionNet node", nodes=(node.name,))
         kind = KINDS[node.kind_name]
-        x, y = node.location_absolute
-        nodes.append(Node(node.name, kind.name, node_props.read_properties(node, kind, ctx),
-                          node.label, (float(x), float(y))))
-    links = []
+        graph.nodes.append(Node(node.name, kind.name,
+                                node_props.read_properties(node, kind, ctx), node.label,
+                                location))
+        if parent is not None:
+            members.setdefault(parent, []).append(node.name)
+    graph.frames = [Frame(f.id, f.label, f.location, f.size, f.parent,
+                          tuple(members.get(f.id, ())), f.label_size, f.shrink)
+                    for f in graph.frames]
     for link in tree.links:
-        if link.is_muted or link.to_node.bl_idname in ("NodeReroute", "NodeFrame"):
+        if link.is_muted or link.to_node.bl_idname in LAYOUT_IDNAMES:
             continue
-        source = _through_reroutes(link)
+        source, via = _through_reroutes(link)
         if source is None:
             continue
-        links.append(Link(source.node.name, source.identifier, link.to_node.name,
-                          link.to_socket.identifier))
-    return nodes, links
+        graph.links.append(Link(source.node.name, source.identifier, link.to_node.name,
+                                link.to_socket.identifier, via))
 
 
-def _through_reroutes(link):
-    """The real output socket feeding `link`, following reroutes upstream (None: unfed)."""
+def _through_reroutes(link) -> tuple[object, tuple[str, ...]]:
+    """The real output socket feeding `link` (None: unfed), following reroutes upstream, and
+    the reroutes passed, in order from that socket to the link's target."""
     socket = link.from_socket
-    seen = 0
+    passed: list[str] = []
     while socket.node.bl_idname == "NodeReroute":
         feeding = [k for k in socket.node.inputs[0].links if not k.is_muted]
-        if not feeding or seen > 1000:
-            return None
+        if not feeding or len(passed) > 1000:
+            return None, ()
+        passed.append(socket.node.name)
         socket = feeding[0].from_socket
-        seen += 1
-    return socket
+    return socket, tuple(reversed(passed))
 
 
 # -- Graph -> tree ---------------------------------------------------------------------------
@@ -151,7 +182,7 @@ def group_of_tree(group_tree, fps: float | None = None) -> Group:
     """A group tree as the Group a controller's `groups` would hold."""
     ctx = node_props.Context(fcurves.scene_fps() if fps is None else fps)
     inner = Graph()
-    inner.nodes, inner.links = _read_body(group_tree, ctx)
+    _read_body(group_tree, ctx, inner)
     return Group(node_props.group_name(group_tree), inner,
                  group_interface(group_tree, "GroupInput"),
                  group_interface(group_tree, "GroupOutput"), group_tree.description)
@@ -270,7 +301,8 @@ def _group_order(graph: Graph) -> list[str]:
 
 
 def _fill(tree, graph: Graph, ctx: node_props.Context) -> None:
-    """Add the graph's nodes and links to an empty tree."""
+    """Add the graph's nodes, links, frames and reroutes to an empty tree."""
+    layout = pruned_layout(graph)
     made = []
     for index, node in enumerate(graph.nodes):
         kind = KINDS.get(node.kind)
@@ -279,6 +311,12 @@ def _fill(tree, graph: Graph, ctx: node_props.Context) -> None:
                                   nodes=(node.id,))
         made.append(tree.nodes.new(node_idname(kind.name)))
         made[-1].name = f"\x01{index}"  # placeholder, so no id collides with a default name
+    frames, reroutes = [], []
+    for items, idname, made_here, mark in ((layout.frames, "NodeFrame", frames, "\x02"),
+                                           (layout.reroutes, "NodeReroute", reroutes, "\x03")):
+        for index, _ in enumerate(items):
+            made_here.append(tree.nodes.new(idname))
+            made_here[-1].name = f"{mark}{index}"
     for blender_node, node in zip(made, graph.nodes, strict=True):
         blender_node.name = node.id
         if blender_node.name != node.id:
@@ -290,11 +328,60 @@ def _fill(tree, graph: Graph, ctx: node_props.Context) -> None:
                                   f"bytes", nodes=(node.id,))
         node_props.write_properties(blender_node, KINDS[node.kind], node.properties, ctx)
     by_id = {node.id: blender_node for blender_node, node in zip(made, graph.nodes, strict=True)}
-    for link in graph.links:
+    for blender_node, item in [*zip(frames, layout.frames, strict=True),
+                               *zip(reroutes, layout.reroutes, strict=True)]:
+        blender_node.name = item.id
+        if blender_node.name != item.id:
+            raise ConversionError(f"frame or reroute id '{item.id}' cannot be a Blender node "
+                                  f"name (at most 63 bytes, unique)")
+    for blender_node, frame in zip(frames, layout.frames, strict=True):
+        blender_node.label = frame.label
+        if blender_node.label != frame.label:
+            raise ConversionError(f"frame '{frame.id}': its label is longer than Blender's 63 "
+                                  f"bytes")
+        blender_node.label_size = frame.label_size
+        blender_node.shrink = frame.shrink
+        blender_node.width, blender_node.height = frame.size
+    frame_by_id = {frame.id: node for node, frame in zip(frames, layout.frames, strict=True)}
+    reroute_by_id = {r.id: node for node, r in zip(reroutes, layout.reroutes, strict=True)}
+    fed: set[str] = set()  # reroutes whose input is linked: shared segments are made once
+    for link, via in zip(graph.links, layout.vias, strict=True):
         source = _socket(by_id, link.from_node, link.from_socket, "outputs", link)
         target = _socket(by_id, link.to_node, link.to_socket, "inputs", link)
+        for reroute_id in via:
+            reroute = reroute_by_id[reroute_id]
+            if reroute_id not in fed:
+                tree.links.new(source, reroute.inputs[0])
+                fed.add(reroute_id)
+            source = reroute.outputs[0]
         tree.links.new(source, target)
     _layout(graph, by_id)
+    _parent(layout, by_id, frame_by_id, reroute_by_id)
+
+
+def _parent(layout, by_id: dict, frame_by_id: dict, reroute_by_id: dict) -> None:
+    """Put nodes, reroutes and frames in their frames, keeping every absolute location.
+
+    Blender stores a parented node's `location` relative to its frame; `location_absolute`
+    is set last so a node lands where the Graph says whatever its frame's place.
+    """
+    placed = []
+    for frame in layout.frames:
+        blender_frame = frame_by_id[frame.id]
+        if frame.parent is not None:
+            blender_frame.parent = frame_by_id[frame.parent]
+        placed.append((blender_frame, frame.location))
+        for node_id in frame.nodes:
+            node = by_id[node_id]
+            placed.append((node, tuple(node.location_absolute)))
+            node.parent = blender_frame
+    for reroute in layout.reroutes:
+        node = reroute_by_id[reroute.id]
+        if reroute.parent is not None:
+            node.parent = frame_by_id[reroute.parent]
+        placed.append((node, reroute.location))
+    for node, location in placed:
+        node.location_absolute = location
 
 
 def _socket(by_id: dict, node_id: str, socket: str, side: str, link: Link):

@@ -881,7 +881,8 @@ def copy_with_edit(tree, edit: MocapEdit, fps: float, frame_label: str = ""):
             for node in copy.nodes:
                 original = tree.nodes.get(node.name)
                 if original is not None and node.name not in edit.added:
-                    node.location = _absolute(original)
+                    # absolute: a node in a frame stores `location` relative to the frame
+                    node.location_absolute = _absolute(original)
             _place(copy, edit, [copy.nodes[name] for name in edit.added], frame_label)
     except BaseException:
         remove_trees([copy])

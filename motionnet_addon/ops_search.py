@@ -740,8 +740,8 @@ def play_objective(scene, controller, objective: Sequence[float]):
         if same:
             for node in tree.nodes:
                 old = previous.nodes.get(node.name)
-                if old is not None:
-                    node.location = old.location
+                if old is not None:  # absolute: frames make `location` relative
+                    node.location_absolute = old.location_absolute
         tree[PLAYED_OBJECTIVE] = [float(v) for v in objective]
         tree[PLAYED_FROM] = source
         tree[PLAYED_HASH] = _graph_hash(tree, fps)

@@ -3,6 +3,9 @@
 `Graph` is what the Blender tree converts to and what the JSON format stores. `validate`
 checks it before it runs and raises a typed `GraphError` naming the nodes and sockets
 involved; `node_tree.network.compile_graph` turns a valid graph into a `Network`.
+
+Layout (node locations, the editor's frames and reroutes, the reroutes a link passes through)
+rides along for the node editor only: evaluation ignores it and so does equality.
 """
 
 from __future__ import annotations
@@ -36,10 +39,14 @@ class Node:
 
 @dataclass(frozen=True)
 class Link:
+    """An output feeding an input. `via` (layout only, not part of equality) names the
+    reroutes the link is drawn through in the editor, from source to target."""
+
     from_node: str
     from_socket: str
     to_node: str
     to_socket: str
+    via: tuple[str, ...] = field(default=(), compare=False)
 
     def describe(self) -> str:
         return f"{self.from_node}.{self.from_socket} -> {self.to_node}.{self.to_socket}"
@@ -76,6 +83,33 @@ class Group:
 
 
 @dataclass
+class Frame:
+    """A node-editor frame (layout only): a labelled box around `nodes` (the ids of the nodes
+    directly inside it), possibly inside the frame `parent`. `location` is the absolute editor
+    location of its top-left corner and `size` its stored width and height, which Blender
+    keeps when `shrink` is off and refits to its contents when on."""
+
+    id: str
+    label: str = ""
+    location: tuple[float, float] = (0.0, 0.0)
+    size: tuple[float, float] = (150.0, 100.0)
+    parent: str | None = None
+    nodes: tuple[str, ...] = ()
+    label_size: int = 20
+    shrink: bool = True
+
+
+@dataclass
+class Reroute:
+    """A node-editor reroute point (layout only), at an absolute location, maybe in a frame.
+    Links name the reroutes they pass through in `Link.via`."""
+
+    id: str
+    location: tuple[float, float] = (0.0, 0.0)
+    parent: str | None = None
+
+
+@dataclass
 class Graph:
     nodes: list[Node] = field(default_factory=list)
     links: list[Link] = field(default_factory=list)
@@ -83,6 +117,9 @@ class Graph:
     exposed: list[ExposedParameter] = field(default_factory=list)
     name: str = "controller"
     description: str = ""
+    # layout only: not compared, never evaluated (see `pruned_layout`)
+    frames: list[Frame] = field(default_factory=list, compare=False)
+    reroutes: list[Reroute] = field(default_factory=list, compare=False)
 
     def node(self, node_id: str) -> Node:
         for node in self.nodes:
@@ -119,6 +156,85 @@ class Graph:
 
     def copy(self) -> Graph:
         return copy.deepcopy(self)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """The part of a graph's frames, reroutes and link `via`s that fits its nodes and links."""
+
+    frames: tuple[Frame, ...]
+    reroutes: tuple[Reroute, ...]
+    vias: tuple[tuple[str, ...], ...]  # one per link, () for a straight one
+
+
+def pruned_layout(graph: Graph) -> Layout:
+    """The graph's layout with whatever no longer fits dropped, deterministically.
+
+    A graph edited in code can carry stale layout: a frame listing a node that was removed, a
+    link copied into another graph together with its `via`. Layout must never stop a controller
+    from being saved or built, so writers (JSON, Blender) use this instead of failing; reading
+    a file is strict instead. Dropped: frames and reroutes whose id is empty or already taken
+    (nodes, frames and reroutes share Blender's name space), unknown or cyclic `parent`s (set
+    to None), frame members that are not nodes or are already in an earlier frame, and a
+    link's whole `via` when it names an unknown reroute, one twice, or a reroute that an
+    earlier link feeds from somewhere else (a reroute has one input).
+    """
+    taken = {node.id for node in graph.nodes}
+    frames: list[Frame] = []
+    for frame in graph.frames:
+        if isinstance(frame.id, str) and frame.id and frame.id not in taken:
+            taken.add(frame.id)
+            frames.append(frame)
+    reroutes: list[Reroute] = []
+    for reroute in graph.reroutes:
+        if isinstance(reroute.id, str) and reroute.id and reroute.id not in taken:
+            taken.add(reroute.id)
+            reroutes.append(reroute)
+    frame_ids = {frame.id for frame in frames}
+
+    def known_frame(parent: object) -> str | None:
+        return parent if isinstance(parent, str) and parent in frame_ids else None
+
+    parents = {frame.id: known_frame(frame.parent) for frame in frames}
+    for frame in frames:  # break each cycle at the first of its frames in list order
+        seen, current = {frame.id}, parents[frame.id]
+        while current is not None and current not in seen:
+            seen.add(current)
+            current = parents[current]
+        if current == frame.id:
+            parents[frame.id] = None
+    node_ids = {node.id for node in graph.nodes}
+    placed: set[str] = set()
+    kept_frames = []
+    for frame in frames:
+        members = []
+        for node_id in frame.nodes:
+            if isinstance(node_id, str) and node_id in node_ids and node_id not in placed:
+                placed.add(node_id)
+                members.append(node_id)
+        kept_frames.append(Frame(frame.id, frame.label, frame.location, frame.size,
+                                 parents[frame.id], tuple(members), frame.label_size,
+                                 frame.shrink))
+    kept_reroutes = tuple(Reroute(r.id, r.location, known_frame(r.parent)) for r in reroutes)
+    reroute_ids = {reroute.id for reroute in reroutes}
+    fed_by: dict[str, tuple] = {}
+    vias = []
+    for link in graph.links:
+        via = tuple(link.via) if isinstance(link.via, (list, tuple)) else ()
+        if not all(isinstance(r, str) and r in reroute_ids for r in via) or \
+                len(set(via)) != len(via) or any(fed_by.get(r, source) != source
+                                                 for r, source in via_feeds(link, via)):
+            via = ()
+        fed_by.update(via_feeds(link, via))
+        vias.append(via)
+    return Layout(tuple(kept_frames), kept_reroutes, tuple(vias))
+
+
+def via_feeds(link: Link, via: tuple[str, ...]) -> list[tuple[str, tuple]]:
+    """(reroute, what feeds it) along a link's via: the source socket feeds the first reroute
+    as ("socket", node, socket), each reroute the next as ("reroute", id)."""
+    sources = [("socket", link.from_node, link.from_socket)] + [("reroute", r) for r in via]
+    return list(zip(via, sources, strict=False))
 
 
 def _split(address: str) -> tuple[str, str | None]:

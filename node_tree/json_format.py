@@ -11,17 +11,34 @@ Version 2 (current), described by `schema/controller.schema.json` (generated, se
     {"schema_version": 2, "name": str, "description": str,
      "nodes": [{"id": str, "kind": str, "label": str, "location": [x, y],
                 "properties": {...}}],
-     "links": [{"from": [node, socket], "to": [node, socket]}],
+     "links": [{"from": [node, socket], "to": [node, socket], "via": [reroute, ...]}],
+     "frames": [{"id": str, "label": str, "location": [x, y], "size": [width, height],
+                 "label_size": int, "shrink": bool, "parent": frame | null,
+                 "nodes": [node, ...]}],
+     "reroutes": [{"id": str, "location": [x, y], "parent": frame | null}],
      "groups": {name: {"description": str, "inputs": [[name, kind], ...], "outputs": [...],
-                       "nodes": [...], "links": [...]}},
+                       "nodes": [...], "links": [...], "frames": [...], "reroutes": [...]}},
      "exposed": [{"node": str, "path": str, "low": number, "high": number}]}
 
-A node's `location` is optional: where it sits in the node editor (Blender's absolute node
-location, in editor units), layout only. It is written when the node has one and absent
-otherwise, so graphs built in code (the shipped controllers) write the same text as before and
-files without locations read as before (Blender then lays the nodes out by depth). It is the one
-optional field, additive, so it needs no new schema version. Frames and reroutes are not kept
-(the Blender conversion follows reroutes and skips frames).
+Layout is optional and ignored by evaluation (and by Graph equality). A node's `location` is
+where it sits in the node editor (Blender's absolute node location, in editor units). The
+node editor's frames and reroutes are kept too, at the top level and in each group: a frame
+lists the nodes directly inside it (`nodes`) and the frame it is inside (`parent`, so frames
+nest); its `location` is absolute like a node's, `size` its stored width and height (Blender
+refits a frame to its contents while `shrink` is on), `label_size` 8 to 64. A reroute has an
+absolute `location` and a `parent` frame; a link drawn through reroutes lists them in `via`,
+source first. A reroute fanning out to several inputs is in several links' `via`, always fed
+from the same place (it has one input): readers build each reroute and each shared segment
+once. Node, frame and reroute ids share one name space (Blender's node names). A reroute that
+no real output feeds carries no link, so it comes back unconnected. These fields are written
+only when present (`location` when the node has one, `via` when the link passes reroutes,
+`frames`/`reroutes` when there are any), so graphs built in code (the shipped controllers)
+write the same text as before and files without them read as before (Blender then lays the
+nodes out by depth). Being additive and optional they need no new schema version. Reading is
+strict (an unknown node, frame or reroute id, a cycle of frame parents, a node in two frames,
+a reroute fed from two places are FormatErrors at their path); writing drops layout that no
+longer fits the graph's nodes and links (`graph.pruned_layout`: e.g. a frame listing a node
+that was removed), since layout must never stop a controller from being saved.
 
 A node's `properties` hold exactly its kind's declared properties (`kinds.KINDS`), each written
 by its `PropertyDecl.type`: float, int, bool, string, enum; vector `[x, y, z]`; number (a float
@@ -33,8 +50,9 @@ component, scale}]` (target and component may be null); interface `[[name, kind]
 Floats are written with `repr`, so reading gives the same bits and the same evaluation.
 
 Reading gives the canonical in-memory form: every sequence is a tuple (as the declared
-defaults are), every target a dict with all four keys (absent target/component as None),
-groups keyed by name with their name in `Group.name`. `normalised(graph)` converts any graph to
+defaults are; a frame's location, size and nodes and a link's via too), every target a dict
+with all four keys (absent target/component as None), groups keyed by name with their name in
+`Group.name`. `normalised(graph)` converts any graph to
 that form, so `loads(dumps(graph)) == normalised(graph)`.
 
 Version 1 (read and migrated, never written) differed in two places: a link was a string
@@ -58,7 +76,18 @@ from pathlib import Path
 
 from .channels import COMPONENTS, CONTROL_CHANNELS
 from .errors import CycleError, FormatError, GraphError
-from .graph import ExposedParameter, Graph, Group, Link, Node, inline_groups
+from .graph import (
+    ExposedParameter,
+    Frame,
+    Graph,
+    Group,
+    Link,
+    Node,
+    Reroute,
+    inline_groups,
+    pruned_layout,
+    via_feeds,
+)
 from .kinds import KINDS, SOCKET_KINDS, PropertyDecl
 from .network import compile_graph
 from .parameters import read_parameter
@@ -95,11 +124,17 @@ SCHEMA_VERSION = 2
 SCHEMA_PATH = Path(__file__).resolve().parent / "schema" / "controller.schema.json"
 SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
 
-_TOP_FIELDS = ("schema_version", "name", "description", "nodes", "links", "groups", "exposed")
+_TOP_FIELDS = ("schema_version", "name", "description", "nodes", "links", "frames", "reroutes",
+               "groups", "exposed")
+_LAYOUT_OPTIONAL = ("frames", "reroutes")  # top level and groups
 _NODE_FIELDS = ("id", "kind", "label", "location", "properties")
 _NODE_OPTIONAL = ("location",)
-_LINK_FIELDS = ("from", "to")
-_GROUP_FIELDS = ("description", "inputs", "outputs", "nodes", "links")
+_LINK_FIELDS = ("from", "to", "via")
+_LINK_OPTIONAL = ("via",)
+_GROUP_FIELDS = ("description", "inputs", "outputs", "nodes", "links", "frames", "reroutes")
+_FRAME_FIELDS = ("id", "label", "location", "size", "label_size", "shrink", "parent", "nodes")
+_REROUTE_FIELDS = ("id", "location", "parent")
+LABEL_SIZES = (8, 64)  # Blender's range for a frame's label size
 _EXPOSED_FIELDS = ("node", "path", "low", "high")
 _TARGET_FIELDS = ("channel", "target", "component", "scale")
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -610,19 +645,53 @@ def graph_to_dict(graph: Graph) -> dict:
     are sorted by name so that files diff cleanly. Raises FormatError naming the path of a
     value that has no JSON form.
     """
-    return {
+    out = {
         "schema_version": SCHEMA_VERSION,
         "name": _write_string(graph.name, "$.name", None),
         "description": _write_string(graph.description, "$.description", None),
-        "nodes": [_write_node(node, f"$.nodes[{i}]") for i, node in enumerate(graph.nodes)],
-        "links": [_write_link(link) for link in graph.links],
-        "groups": {name: _write_group(graph.groups[name], _member("$.groups", name))
-                   for name in sorted(graph.groups)},
-        "exposed": [{"node": p.node, "path": p.path,
-                     "low": _out_number(p.low, f"$.exposed[{i}].low"),
-                     "high": _out_number(p.high, f"$.exposed[{i}].high")}
-                    for i, p in enumerate(graph.exposed)],
     }
+    out.update(_write_body(graph, "$"))
+    out["groups"] = {name: _write_group(graph.groups[name], _member("$.groups", name))
+                     for name in sorted(graph.groups)}
+    out["exposed"] = [{"node": p.node, "path": p.path,
+                       "low": _out_number(p.low, f"$.exposed[{i}].low"),
+                       "high": _out_number(p.high, f"$.exposed[{i}].high")}
+                      for i, p in enumerate(graph.exposed)]
+    return out
+
+
+def _write_body(graph: Graph, path: str) -> dict:
+    """Nodes and links, and the frames and reroutes only when there are any (layout that no
+    longer fits the nodes and links is left out: `graph.pruned_layout`)."""
+    layout = pruned_layout(graph)
+    out = {
+        "nodes": [_write_node(node, f"{path}.nodes[{i}]") for i, node in enumerate(graph.nodes)],
+        "links": [_write_link(link, via) for link, via in zip(graph.links, layout.vias,
+                                                              strict=True)],
+    }
+    if layout.frames:
+        out["frames"] = [_write_frame(frame, f"{path}.frames[{i}]")
+                         for i, frame in enumerate(layout.frames)]
+    if layout.reroutes:
+        out["reroutes"] = [{"id": r.id,
+                            "location": _write_location(r.location,
+                                                        f"{path}.reroutes[{i}].location"),
+                            "parent": r.parent} for i, r in enumerate(layout.reroutes)]
+    return out
+
+
+def _write_frame(frame: Frame, path: str) -> dict:
+    size = _write_location(frame.size, f"{path}.size", "[width, height] size")
+    if min(size) < 0:
+        raise FormatError(f"{path}.size", f"cannot write the negative size {size!r}")
+    label_size = _write_int(frame.label_size, f"{path}.label_size", None)
+    if not LABEL_SIZES[0] <= label_size <= LABEL_SIZES[1]:
+        raise FormatError(f"{path}.label_size", f"a label size is {LABEL_SIZES[0]} to "
+                                                f"{LABEL_SIZES[1]}, got {label_size}")
+    return {"id": frame.id, "label": _write_string(frame.label, f"{path}.label", None),
+            "location": _write_location(frame.location, f"{path}.location"), "size": size,
+            "label_size": label_size, "shrink": _write_bool(frame.shrink, f"{path}.shrink", None),
+            "parent": frame.parent, "nodes": list(frame.nodes)}
 
 
 def _write_node(node: Node, path: str) -> dict:
@@ -646,25 +715,27 @@ def _write_node(node: Node, path: str) -> dict:
     return out
 
 
-def _write_location(value: object, path: str) -> list[float]:
+def _write_location(value: object, path: str, what: str = "[x, y] location") -> list[float]:
     if not isinstance(value, (list, tuple)) or len(value) != 2:
-        raise FormatError(path, f"cannot write {value!r} as an [x, y] location")
+        raise FormatError(path, f"cannot write {value!r} as an {what}")
     return [_out_number(v, f"{path}[{i}]") for i, v in enumerate(value)]
 
 
-def _write_link(link: Link) -> dict:
-    return {"from": [link.from_node, link.from_socket], "to": [link.to_node, link.to_socket]}
+def _write_link(link: Link, via: tuple[str, ...] = ()) -> dict:
+    out = {"from": [link.from_node, link.from_socket], "to": [link.to_node, link.to_socket]}
+    if via:
+        out["via"] = list(via)
+    return out
 
 
 def _write_group(group: Group, path: str) -> dict:
-    return {
+    out = {
         "description": group.description,
         "inputs": _write_interface(group.inputs, _member(path, "inputs")),
         "outputs": _write_interface(group.outputs, _member(path, "outputs")),
-        "nodes": [_write_node(node, f"{path}.nodes[{i}]")
-                  for i, node in enumerate(group.graph.nodes)],
-        "links": [_write_link(link) for link in group.graph.links],
     }
+    out.update(_write_body(group.graph, path))
+    return out
 
 
 def dumps(graph: Graph) -> str:
@@ -755,11 +826,10 @@ def graph_from_dict(data: object, validate: bool = True) -> Graph:
 
 
 def _read_graph(data: dict) -> Graph:
-    data = _fields(data, "$", _TOP_FIELDS)
+    data = _fields(data, "$", _TOP_FIELDS, _LAYOUT_OPTIONAL)
     graph = Graph(name=_string(data["name"], "$.name"),
                   description=_string(data["description"], "$.description"))
-    graph.nodes = _read_nodes(data["nodes"], "$.nodes")
-    graph.links = _read_links(data["links"], "$.links", graph.nodes)
+    _read_body(data, "$", graph)
     for name, value in _mapping(data["groups"], "$.groups").items():
         graph.groups[name] = _read_group(name, value, _member("$.groups", name))
     _check_group_references(graph)
@@ -822,14 +892,25 @@ def _read_nodes(value: object, path: str) -> list[Node]:
     return nodes
 
 
+def _read_body(data: dict, path: str, graph: Graph) -> None:
+    """Nodes, links and the optional frames and reroutes of the top level or of a group."""
+    graph.nodes = _read_nodes(data["nodes"], f"{path}.nodes")
+    graph.links = _read_links(data["links"], f"{path}.links", graph.nodes)
+    taken = {node.id: f"{path}.nodes[{i}]" for i, node in enumerate(graph.nodes)}
+    graph.frames = _read_frames(data.get("frames", []), f"{path}.frames", graph.nodes, taken)
+    graph.reroutes = _read_reroutes(data.get("reroutes", []), f"{path}.reroutes",
+                                    graph.frames, taken)
+    _check_vias(graph, f"{path}.links")
+
+
 def _read_links(value: object, path: str, nodes: list[Node]) -> list[Link]:
     ids = {node.id for node in nodes}
     links = []
     for index, item in enumerate(_array(value, path)):
         where = f"{path}[{index}]"
-        data = _fields(item, where, _LINK_FIELDS)
+        data = _fields(item, where, _LINK_FIELDS, _LINK_OPTIONAL)
         ends = []
-        for end in _LINK_FIELDS:
+        for end in ("from", "to"):
             end_path = f"{where}.{end}"
             pair = _array(data[end], end_path, 2)
             node = _string(pair[0], f"{end_path}[0]", nonempty=True)
@@ -837,20 +918,132 @@ def _read_links(value: object, path: str, nodes: list[Node]) -> list[Link]:
             if node not in ids:
                 raise FormatError(end_path, f"no node '{node}' (dangling link)")
             ends += [node, socket]
-        links.append(Link(*ends))
+        via = tuple(_string(r, f"{where}.via[{i}]", nonempty=True)
+                    for i, r in enumerate(_array(data.get("via", []), f"{where}.via")))
+        links.append(Link(*ends, via=via))
     return links
+
+
+def _read_pair(value: object, path: str, minimum: float | None = None) -> tuple[float, float]:
+    pair = _array(value, path, 2)
+    numbers = (_number(pair[0], f"{path}[0]"), _number(pair[1], f"{path}[1]"))
+    for index, number in enumerate(numbers):
+        if minimum is not None and number < minimum:
+            raise FormatError(f"{path}[{index}]", f"expected a number >= {minimum:g}, got "
+                                                  f"{number!r}")
+    return numbers
+
+
+def _read_layout_id(value: object, path: str, taken: dict[str, str]) -> str:
+    """A frame's or reroute's id: unique among nodes, frames and reroutes (Blender names them
+    all in one name space)."""
+    layout_id = _string(value, path, nonempty=True)
+    if layout_id in taken:
+        raise FormatError(path, f"id '{layout_id}' is used twice (first at {taken[layout_id]})")
+    taken[layout_id] = path.rsplit(".", 1)[0]
+    return layout_id
+
+
+def _read_parent(value: object, path: str) -> str | None:
+    return None if value is None else _string(value, path, nonempty=True)
+
+
+def _read_frames(value: object, path: str, nodes: list[Node],
+                 taken: dict[str, str]) -> list[Frame]:
+    frames = []
+    for index, item in enumerate(_array(value, path)):
+        where = f"{path}[{index}]"
+        data = _fields(item, where, _FRAME_FIELDS)
+        frame_id = _read_layout_id(data["id"], f"{where}.id", taken)
+        label_size = _integer(data["label_size"], f"{where}.label_size", LABEL_SIZES[0])
+        if label_size > LABEL_SIZES[1]:
+            raise FormatError(f"{where}.label_size", f"expected a whole number <= "
+                                                     f"{LABEL_SIZES[1]}, got {label_size}")
+        members = tuple(_string(n, f"{where}.nodes[{i}]", nonempty=True)
+                        for i, n in enumerate(_array(data["nodes"], f"{where}.nodes")))
+        frames.append(Frame(frame_id, _string(data["label"], f"{where}.label"),
+                            _read_pair(data["location"], f"{where}.location"),
+                            _read_pair(data["size"], f"{where}.size", minimum=0.0),
+                            _read_parent(data["parent"], f"{where}.parent"), members,
+                            label_size, _boolean(data["shrink"], f"{where}.shrink")))
+    index_of = {frame.id: index for index, frame in enumerate(frames)}
+    for index, frame in enumerate(frames):
+        if frame.parent is not None and frame.parent not in index_of:
+            raise FormatError(f"{path}[{index}].parent", f"no frame '{frame.parent}'")
+    for index, frame in enumerate(frames):
+        chain, current = [frame.id], frame.parent
+        while current is not None and current not in chain:
+            chain.append(current)
+            current = frames[index_of[current]].parent
+        if current == frame.id:
+            shown = " -> ".join(f"'{f}'" for f in [*chain, frame.id])
+            raise FormatError(f"{path}[{index}].parent", f"frames {shown} are inside each "
+                                                         f"other (a cycle of parents)")
+    node_ids = {node.id for node in nodes}
+    first_in: dict[str, str] = {}
+    for index, frame in enumerate(frames):
+        for position, node_id in enumerate(frame.nodes):
+            where = f"{path}[{index}].nodes[{position}]"
+            if node_id not in node_ids:
+                hint = (f"; '{node_id}' is a frame: a nested frame names its parent instead"
+                        if node_id in index_of else "")
+                raise FormatError(where, f"no node '{node_id}'{hint}")
+            if node_id in first_in:
+                raise FormatError(where, f"node '{node_id}' is already in a frame (at "
+                                         f"{first_in[node_id]}); a node is in one frame")
+            first_in[node_id] = where
+    return frames
+
+
+def _read_reroutes(value: object, path: str, frames: list[Frame],
+                   taken: dict[str, str]) -> list[Reroute]:
+    frame_ids = {frame.id for frame in frames}
+    reroutes = []
+    for index, item in enumerate(_array(value, path)):
+        where = f"{path}[{index}]"
+        data = _fields(item, where, _REROUTE_FIELDS)
+        reroute_id = _read_layout_id(data["id"], f"{where}.id", taken)
+        parent = _read_parent(data["parent"], f"{where}.parent")
+        if parent is not None and parent not in frame_ids:
+            raise FormatError(f"{where}.parent", f"no frame '{parent}'")
+        reroutes.append(Reroute(reroute_id, _read_pair(data["location"], f"{where}.location"),
+                                parent))
+    return reroutes
+
+
+def _check_vias(graph: Graph, path: str) -> None:
+    """Each `via` names known reroutes, each once, and a reroute is fed from one place only
+    (it has a single input), whichever links pass through it."""
+    reroute_ids = {reroute.id for reroute in graph.reroutes}
+    fed_by: dict[str, tuple[tuple, str]] = {}
+    for index, link in enumerate(graph.links):
+        for position, (reroute, source) in enumerate(via_feeds(link, link.via)):
+            where = f"{path}[{index}].via[{position}]"
+            if reroute not in reroute_ids:
+                raise FormatError(where, f"no reroute '{reroute}'")
+            if reroute in link.via[:position]:
+                raise FormatError(where, f"reroute '{reroute}' comes twice in one link")
+            if reroute in fed_by and fed_by[reroute][0] != source:
+                raise FormatError(where, f"reroute '{reroute}' is fed by {_feed(source)} here "
+                                         f"but by {_feed(fed_by[reroute][0])} at "
+                                         f"{fed_by[reroute][1]}; a reroute has one input")
+            fed_by.setdefault(reroute, (source, where))
+
+
+def _feed(source: tuple) -> str:
+    return f"'{source[1]}.{source[2]}'" if source[0] == "socket" else f"reroute '{source[1]}'"
 
 
 def _read_group(name: str, value: object, path: str) -> Group:
     if not name:
         raise FormatError(path, "a group needs a non-empty name")
-    data = _fields(value, path, _GROUP_FIELDS)
+    data = _fields(value, path, _GROUP_FIELDS, _LAYOUT_OPTIONAL)
     description = _string(data["description"], f"{path}.description")
     inputs = _read_interface(data["inputs"], f"{path}.inputs")
     outputs = _read_interface(data["outputs"], f"{path}.outputs")
-    nodes = _read_nodes(data["nodes"], f"{path}.nodes")
-    links = _read_links(data["links"], f"{path}.links", nodes)
-    return Group(name, Graph(nodes=nodes, links=links), inputs, outputs, description)
+    inner = Graph()
+    _read_body(data, path, inner)
+    return Group(name, inner, inputs, outputs, description)
 
 
 def _check_group_references(graph: Graph) -> None:
@@ -1072,6 +1265,12 @@ def _object_schema(properties: dict, description: str = "") -> dict:
     return schema
 
 
+def _optional(schema: dict, names: tuple[str, ...]) -> dict:
+    """The object schema with `names` (layout only) no longer required."""
+    schema["required"] = [name for name in schema["required"] if name not in names]
+    return schema
+
+
 def _pair_schema(first: dict, second: dict) -> dict:
     return {"type": "array", "prefixItems": [first, second], "items": False,
             "minItems": 2, "maxItems": 2}
@@ -1121,9 +1320,12 @@ def controller_schema() -> dict:
                                             {"enum": list(SOCKET_KINDS)})},
         "endpoint": _pair_schema({"type": "string", "minLength": 1},
                                  {"type": "string", "minLength": 1}),
-        "link": _object_schema({"from": {"$ref": "#/$defs/endpoint"},
-                                "to": {"$ref": "#/$defs/endpoint"}},
-                               "[node id, socket name] to [node id, socket name]"),
+        "link": _optional(_object_schema(
+            {"from": {"$ref": "#/$defs/endpoint"}, "to": {"$ref": "#/$defs/endpoint"},
+             "via": {"type": "array", "items": {"type": "string", "minLength": 1},
+                     "description": "reroute ids the link passes, source to target; layout "
+                                    "only, optional"}},
+            "[node id, socket name] to [node id, socket name]"), _LINK_OPTIONAL),
     }
     conditions = []
     for name, kind in KINDS.items():
@@ -1136,23 +1338,46 @@ def controller_schema() -> dict:
     defs["location"] = dict(
         _pair_schema({"type": "number"}, {"type": "number"}),
         description="[x, y] in node-editor units; layout only, optional")
-    node = _object_schema({
+    node = _optional(_object_schema({
         "id": {"type": "string", "minLength": 1},
         "kind": {"enum": list(KINDS)},
         "label": {"type": "string"},
         "location": {"$ref": "#/$defs/location"},
         "properties": {"type": "object"},
-    })
-    node["required"] = [name for name in node["required"] if name not in _NODE_OPTIONAL]
+    }), _NODE_OPTIONAL)
     node["allOf"] = conditions
     defs["node"] = node
-    defs["group"] = _object_schema({
+    parent = {"type": ["string", "null"], "minLength": 1,
+              "description": "the id of the frame it is directly inside, or null"}
+    defs["frame"] = _object_schema({
+        "id": {"type": "string", "minLength": 1},
+        "label": {"type": "string"},
+        "location": {"$ref": "#/$defs/location"},
+        "size": dict(_pair_schema({"type": "number", "minimum": 0},
+                                  {"type": "number", "minimum": 0}),
+                     description="[width, height] as stored; Blender refits it when shrink"),
+        "label_size": {"type": "integer", "minimum": LABEL_SIZES[0],
+                       "maximum": LABEL_SIZES[1]},
+        "shrink": {"type": "boolean"},
+        "parent": parent,
+        "nodes": {"type": "array", "items": {"type": "string", "minLength": 1},
+                  "description": "ids of the nodes directly inside it"},
+    }, "A node-editor frame; layout only.")
+    defs["reroute"] = _object_schema({
+        "id": {"type": "string", "minLength": 1},
+        "location": {"$ref": "#/$defs/location"},
+        "parent": parent,
+    }, "A node-editor reroute point, named by the links' via; layout only.")
+    layout = {"frames": {"type": "array", "items": {"$ref": "#/$defs/frame"}},
+              "reroutes": {"type": "array", "items": {"$ref": "#/$defs/reroute"}}}
+    defs["group"] = _optional(_object_schema({
         "description": {"type": "string"},
         "inputs": {"$ref": "#/$defs/interface"},
         "outputs": {"$ref": "#/$defs/interface"},
         "nodes": {"type": "array", "items": {"$ref": "#/$defs/node"}},
         "links": {"type": "array", "items": {"$ref": "#/$defs/link"}},
-    }, "A saved sub-network, instantiated by Group nodes.")
+        **layout,
+    }, "A saved sub-network, instantiated by Group nodes."), _LAYOUT_OPTIONAL)
     defs["exposed"] = _object_schema({
         "node": {"type": "string", "minLength": 1},
         "path": {"type": "string", "minLength": 1},
@@ -1160,16 +1385,17 @@ def controller_schema() -> dict:
         "high": {"type": "number"},
     }, "A number the sampling search may vary within [low, high].")
     schema = {"$schema": SCHEMA_DIALECT, "title": "MotionNet controller"}
-    schema.update(_object_schema({
+    schema.update(_optional(_object_schema({
         "schema_version": {"const": SCHEMA_VERSION},
         "name": {"type": "string"},
         "description": {"type": "string"},
         "nodes": {"type": "array", "items": {"$ref": "#/$defs/node"}},
         "links": {"type": "array", "items": {"$ref": "#/$defs/link"}},
+        **layout,
         "groups": {"type": "object", "additionalProperties": {"$ref": "#/$defs/group"}},
         "exposed": {"type": "array", "items": {"$ref": "#/$defs/exposed"}},
     }, "A motion network (Time-dependent DAG) controller. Generated by "
-       "node_tree.json_format.controller_schema(); do not edit."))
+       "node_tree.json_format.controller_schema(); do not edit."), _LAYOUT_OPTIONAL))
     schema["$defs"] = defs
     return schema
 

@@ -15,7 +15,7 @@ from jsonschema import Draft202012Validator
 
 from node_tree import json_format as jf
 from node_tree.errors import FormatError
-from node_tree.graph import Graph, Group
+from node_tree.graph import Frame, Graph, Group, Reroute
 from node_tree.kinds import KINDS
 from node_tree.network import compile_graph
 from node_tree.spline import (
@@ -601,6 +601,242 @@ def test_a_location_that_has_no_json_form_is_not_written() -> None:
     with pytest.raises(FormatError) as error:
         jf.dumps(g)
     assert error.value.path == "$.nodes[2].location"
+
+
+# -- frames and reroutes: optional, layout only, exact -----------------------------------------
+def _via(graph: Graph, source: str, target: str, via: tuple) -> None:
+    """Draw the link source -> target (node ids) through the reroutes `via`."""
+    index = next(i for i, k in enumerate(graph.links)
+                 if (k.from_node, k.to_node) == (source, target))
+    graph.links[index] = dataclasses.replace(graph.links[index], via=via)
+
+
+def laid_out_graph() -> Graph:
+    """GRAPH in frames (one nested), with reroutes: 'speed' fans out through 'bend' and 'fan'
+    to three inputs; the leg group has a frame and a reroute of its own."""
+    g = GRAPH.copy()
+    g.frames = [Frame("legs", "Legs", (-10.5, 300.0), (640.0, 410.25), None,
+                      ("left leg", "right leg"), 28, False),
+                Frame("feedback", "", (100.0, -0.1), (150.0, 100.0), "legs",
+                      ("com vel", "torque"), 20, True)]
+    g.reroutes = [Reroute("bend", (1.5, -2.25)), Reroute("fan", (3.0, 4.0), "legs")]
+    _via(g, "speed", "combined", ("bend",))
+    _via(g, "speed", "right leg", ("bend", "fan"))
+    _via(g, "speed", "faster", ("bend", "fan"))
+    leg = g.groups["leg"].graph
+    leg.frames = [Frame("math", "Math", (0.0, 0.0), (200.0, 100.0), None, ("times", "limit"))]
+    leg.reroutes = [Reroute("kink", (-5.0, 5.0), "math")]
+    _via(leg, "times", "limit", ("kink",))
+    return g
+
+
+LAID_OUT = laid_out_graph()
+LAID_OUT_DOC = json.loads(jf.dumps(LAID_OUT))
+
+
+def link_index(doc: dict, source: str, target: str) -> int:
+    return next(i for i, k in enumerate(doc["links"])
+                if (k["from"][0], k["to"][0]) == (source, target))
+
+
+def test_frames_and_reroutes_round_trip_exactly_and_do_not_change_the_graph() -> None:
+    text = jf.dumps(LAID_OUT)
+    VALIDATOR.validate(json.loads(text))
+    loaded = jf.loads(text)
+    assert loaded == GRAPH  # layout takes no part in equality
+    assert loaded.frames == LAID_OUT.frames and loaded.reroutes == LAID_OUT.reroutes
+    assert [k.via for k in loaded.links] == [k.via for k in LAID_OUT.links]
+    assert sum(bool(k.via) for k in loaded.links) == 3
+    leg, original = loaded.groups["leg"].graph, LAID_OUT.groups["leg"].graph
+    assert (leg.frames, leg.reroutes) == (original.frames, original.reroutes)
+    assert [k.via for k in leg.links] == [(), (), ("kink",), ()]
+    assert jf.dumps(loaded) == text
+    assert exact(run(loaded, 20)) == exact(run(GRAPH, 20))
+    doc = json.loads(text)
+    assert list(doc) == ["schema_version", "name", "description", "nodes", "links", "frames",
+                         "reroutes", "groups", "exposed"]
+    assert list(doc["groups"]["leg"]) == ["description", "inputs", "outputs", "nodes", "links",
+                                          "frames", "reroutes"]
+    assert doc["frames"][0] == {"id": "legs", "label": "Legs", "location": [-10.5, 300.0],
+                                "size": [640.0, 410.25], "label_size": 28, "shrink": False,
+                                "parent": None, "nodes": ["left leg", "right leg"]}
+    assert doc["reroutes"][1] == {"id": "fan", "location": [3.0, 4.0], "parent": "legs"}
+    speed_gain = doc["links"][link_index(doc, "speed", "right leg")]
+    assert speed_gain == {"from": ["speed", "value"], "to": ["right leg", "gain"],
+                          "via": ["bend", "fan"]}
+    assert '"via": ["bend", "fan"]' in text
+    assert [list(k) for k in doc["links"]].count(["from", "to"]) == len(doc["links"]) - 3
+
+
+def test_a_graph_without_frames_or_reroutes_is_written_as_before() -> None:
+    for word in ('"frames"', '"reroutes"', '"via"'):
+        assert word not in TEXT
+    loaded = jf.loads(TEXT)
+    assert loaded.frames == [] and loaded.reroutes == [] and all(k.via == () for k in loaded.links)
+    # empty arrays read as no layout, and are not written back
+    doc = copy.deepcopy(DOC)
+    doc["frames"], doc["reroutes"], doc["links"][0]["via"] = [], [], []
+    VALIDATOR.validate(doc)
+    assert jf.dumps(jf.loads(json.dumps(doc))) == TEXT
+
+
+def test_normalised_gives_the_canonical_layout() -> None:
+    g = GRAPH.copy()
+    g.frames = [Frame("f", "F", [1, 2], [3, 4], None, ["gain"])]
+    g.reroutes = [Reroute("r", [5, 6])]
+    g.links[0] = dataclasses.replace(g.links[0], via=["r"])
+    canon = jf.normalised(g)
+    assert canon.frames == [Frame("f", "F", (1.0, 2.0), (3.0, 4.0), None, ("gain",))]
+    assert canon.reroutes == [Reroute("r", (5.0, 6.0))] and canon.links[0].via == ("r",)
+    assert jf.loads(jf.dumps(g)).frames == canon.frames
+
+
+def test_layout_that_no_longer_fits_is_left_out_when_writing() -> None:
+    """Code that edits a graph (removes nodes, copies links elsewhere) can leave stale layout:
+    writing keeps what still fits instead of failing to save the controller."""
+    g = GRAPH.copy()
+    g.frames = [Frame("a", "", (0.0, 0.0), (1.0, 1.0), "b", ("gain", "removed", "gain")),
+                Frame("b", "", (0.0, 0.0), (1.0, 1.0), "a", ("gain", "clock")),
+                Frame("gain", "", (0.0, 0.0), (1.0, 1.0)),  # a node's id
+                Frame("c", "", (0.0, 0.0), (1.0, 1.0), "gone"),
+                Frame("d", "", (0.0, 0.0), (1.0, 1.0), "e"),  # into the cycle e <-> f
+                Frame("e", "", (0.0, 0.0), (1.0, 1.0), "f"),
+                Frame("f", "", (0.0, 0.0), (1.0, 1.0), "e")]
+    g.reroutes = [Reroute("r"), Reroute("s", (0.0, 0.0), "nowhere"), Reroute("r")]
+    _via(g, "speed", "combined", ("r", "s"))
+    _via(g, "speed", "right leg", ("missing",))
+    _via(g, "clock", "combined", ("s",))  # s is fed by r above, not by clock
+    _via(g, "speed", "faster", ("r", "r"))
+    loaded = jf.loads(jf.dumps(g))
+    assert loaded.frames == [Frame("a", "", (0.0, 0.0), (1.0, 1.0), None, ("gain",)),
+                             Frame("b", "", (0.0, 0.0), (1.0, 1.0), "a", ("clock",)),
+                             Frame("c", "", (0.0, 0.0), (1.0, 1.0), None, ()),
+                             Frame("d", "", (0.0, 0.0), (1.0, 1.0), "e", ()),
+                             Frame("e", "", (0.0, 0.0), (1.0, 1.0), None, ()),
+                             Frame("f", "", (0.0, 0.0), (1.0, 1.0), "e", ())]
+    assert loaded.reroutes == [Reroute("r"), Reroute("s")]
+    assert {(k.from_node, k.to_node): k.via for k in loaded.links if k.via} == {
+        ("speed", "combined"): ("r", "s")}
+
+
+def test_a_layout_value_that_has_no_json_form_is_not_written() -> None:
+    for change, path in [
+            (lambda g: setattr(g.frames[0], "location", (0.0, math.nan)),
+             "$.frames[0].location[1]"),
+            (lambda g: setattr(g.frames[1], "size", (1.0, -1.0)), "$.frames[1].size"),
+            (lambda g: setattr(g.frames[0], "label_size", 3), "$.frames[0].label_size"),
+            (lambda g: setattr(g.frames[0], "label", None), "$.frames[0].label"),
+            (lambda g: setattr(g.reroutes[1], "location", (1.0,)), "$.reroutes[1].location"),
+            (lambda g: setattr(g.groups["leg"].graph.frames[0], "shrink", "yes"),
+             '$.groups.leg.frames[0].shrink')]:
+        g = laid_out_graph()
+        change(g)
+        with pytest.raises(FormatError) as error:
+            jf.dumps(g)
+        assert error.value.path == path, str(error.value)
+
+
+def _set_at(path_in_doc: tuple, value):
+    def corrupt(doc):
+        at(doc, path_in_doc[:-1])[path_in_doc[-1]] = value
+    return corrupt
+
+
+SPEED_GAIN = link_index(LAID_OUT_DOC, "speed", "right leg")
+CLOCK_F = link_index(LAID_OUT_DOC, "clock", "faster")  # after the links via bend
+LEG_KINK = link_index(LAID_OUT_DOC["groups"]["leg"], "times", "limit")
+# (change, path, words in the message, whether the schema alone catches it)
+LAYOUT_ERRORS = [
+    (_set_at(("frames", 0, "nodes", 1), "nobody"), "$.frames[0].nodes[1]", "no node 'nobody'",
+     False),
+    (_set_at(("frames", 0, "nodes", 1), "feedback"), "$.frames[0].nodes[1]", "is a frame",
+     False),
+    (_set_at(("frames", 1, "nodes", 0), "left leg"), "$.frames[1].nodes[0]",
+     "already in a frame (at $.frames[0].nodes[0])", False),
+    (_set_at(("frames", 0, "nodes", 1), "left leg"), "$.frames[0].nodes[1]",
+     "already in a frame", False),
+    (_set_at(("frames", 1, "parent"), "nowhere"), "$.frames[1].parent", "no frame 'nowhere'",
+     False),
+    (_set_at(("frames", 0, "parent"), "feedback"), "$.frames[0].parent",
+     "'legs' -> 'feedback' -> 'legs'", False),
+    (_set_at(("frames", 0, "parent"), "legs"), "$.frames[0].parent", "cycle", False),
+    (_set_at(("reroutes", 0, "parent"), "nowhere"), "$.reroutes[0].parent",
+     "no frame 'nowhere'", False),
+    (_set_at(("reroutes", 1, "parent"), "gain"), "$.reroutes[1].parent", "no frame 'gain'",
+     False),
+    (_set_at(("links", SPEED_GAIN, "via", 1), "nothing"), f"$.links[{SPEED_GAIN}].via[1]",
+     "no reroute 'nothing'", False),
+    (_set_at(("links", SPEED_GAIN, "via"), ["bend", "fan", "bend"]),
+     f"$.links[{SPEED_GAIN}].via[2]", "comes twice", False),
+    (_set_at(("links", CLOCK_F, "via"), ["fan"]), f"$.links[{CLOCK_F}].via[0]",
+     f"reroute 'fan' is fed by 'clock.time' here but by reroute 'bend' at "
+     f"$.links[{SPEED_GAIN}].via[1]", False),
+    (_set_at(("links", CLOCK_F, "via"), ["bend"]), f"$.links[{CLOCK_F}].via[0]",
+     "fed by 'clock.time' here but by 'speed.value'", False),
+    (_set_at(("frames", 0, "id"), "gain"), "$.frames[0].id",
+     f"used twice (first at $.nodes[{GAIN}])", False),
+    (_set_at(("reroutes", 0, "id"), "legs"), "$.reroutes[0].id",
+     "used twice (first at $.frames[0])", False),
+    (_set_at(("reroutes", 1, "id"), "bend"), "$.reroutes[1].id", "used twice", False),
+    (_set_at(("groups", "leg", "frames", 0, "nodes", 0), "gain"),
+     "$.groups.leg.frames[0].nodes[0]", "no node 'gain'", False),
+    (_set_at(("groups", "leg", "links", LEG_KINK, "via", 0), "bend"),
+     f"$.groups.leg.links[{LEG_KINK}].via[0]", "no reroute 'bend'", False),
+    (_set_at(("groups", "leg", "reroutes", 0, "parent"), "legs"),
+     "$.groups.leg.reroutes[0].parent", "no frame 'legs'", False),
+    # wrong types and shapes: the schema says so too
+    (_set_at(("frames",), {}), "$.frames", "expected an array", True),
+    (_set_at(("reroutes",), None), "$.reroutes", "expected an array", True),
+    (_set_at(("frames", 0), ["legs"]), "$.frames[0]", "expected an object", True),
+    (_set_at(("frames", 0, "label"), 3), "$.frames[0].label", "expected a string", True),
+    (_set_at(("frames", 0, "id"), ""), "$.frames[0].id", "non-empty", True),
+    (_set_at(("frames", 0, "location"), [1.0]), "$.frames[0].location", "expected 2 items",
+     True),
+    (_set_at(("frames", 0, "size"), [1.0, -2.0]), "$.frames[0].size[1]", ">= 0", True),
+    (_set_at(("frames", 0, "size"), [1.0, "2"]), "$.frames[0].size[1]", "expected a number",
+     True),
+    (_set_at(("frames", 0, "label_size"), 100), "$.frames[0].label_size", "<= 64", True),
+    (_set_at(("frames", 0, "label_size"), 7), "$.frames[0].label_size", ">= 8", True),
+    (_set_at(("frames", 0, "label_size"), 20.5), "$.frames[0].label_size", "whole number",
+     True),
+    (_set_at(("frames", 0, "shrink"), "yes"), "$.frames[0].shrink", "true or false", True),
+    (_set_at(("frames", 0, "parent"), 0), "$.frames[0].parent", "expected a string", True),
+    (_set_at(("frames", 0, "parent"), ""), "$.frames[0].parent", "non-empty", True),
+    (_set_at(("frames", 0, "nodes"), "gain"), "$.frames[0].nodes", "expected an array", True),
+    (_set_at(("frames", 0, "nodes", 0), 5), "$.frames[0].nodes[0]", "expected a string", True),
+    (_set_at(("reroutes", 0, "location"), [1.0, "2"]), "$.reroutes[0].location[1]",
+     "expected a number", True),
+    (_set_at(("reroutes", 0, "colour"), "red"), "$.reroutes[0].colour", "unknown field",
+     True),
+    (_set_at(("links", SPEED_GAIN, "via"), "bend"), f"$.links[{SPEED_GAIN}].via",
+     "expected an array", True),
+    (_set_at(("links", SPEED_GAIN, "via", 0), 3), f"$.links[{SPEED_GAIN}].via[0]",
+     "expected a string", True),
+    (_set_at(("groups", "leg", "frames", 0, "shrink"), None),
+     "$.groups.leg.frames[0].shrink", "true or false", True),
+]
+
+
+@pytest.mark.parametrize(("corrupt", "path", "message", "schema_catches"), LAYOUT_ERRORS)
+def test_bad_frames_and_reroutes_name_their_path(corrupt, path, message,
+                                                 schema_catches) -> None:
+    doc = copy.deepcopy(LAID_OUT_DOC)
+    corrupt(doc)
+    assert VALIDATOR.is_valid(doc) != schema_catches  # the rest needs the whole graph
+    error = read_error(doc)
+    assert error.path == path, str(error)
+    assert message in str(error)
+
+
+@pytest.mark.parametrize("place", [("frames", 0), ("frames", 1), ("reroutes", 1),
+                                   ("groups", "leg", "frames", 0)])
+def test_every_field_of_a_frame_or_reroute_is_required(place) -> None:
+    for key in sorted(at(LAID_OUT_DOC, place)):
+        doc = copy.deepcopy(LAID_OUT_DOC)
+        del at(doc, place)[key]
+        assert not VALIDATOR.is_valid(doc)
+        error = read_error(doc)
+        assert error.path.endswith(f"].{key}") and "missing field" in str(error)
 
 
 # -- corrupted files always give a FormatError -------------------------------------------------

@@ -124,8 +124,9 @@ def test_round_trip_keeps_node_locations_exactly(empty_file, every_kind_graph, t
     assert bpy.ops.motionnet.import_controller(filepath=str(path)) == {"FINISHED"}
     imported = empty_file.motionnet.tree
     assert imported != tree
-    assert _locations(imported) == before  # the frame is not kept; its node stays in place
-    assert imported.nodes["gain"].parent is None
+    # the frame is kept, its node inside it and both where they were drawn
+    assert _locations(imported) == {**before, frame.name: (40.0, 50.0)}
+    assert imported.nodes["gain"].parent == imported.nodes[frame.name]
     leg = next(ref.tree for ref in imported.groups if ref.tree.group_name == "leg")
     assert leg != group and _locations(leg) == group_before
     again = tmp_path / "again.json"
@@ -164,3 +165,156 @@ def test_a_file_without_locations_is_laid_out_by_depth(empty_file, tmp_path):
     assert _locations(empty_file.motionnet.tree) == {
         "a": (0.0, top), "b": (0.0, top - LAYOUT_DY), "sum": (500.0, -40.0),
         "limit": (2 * LAYOUT_DX, top), "out": (900.0, 10.0)}
+
+
+def _layout_of(tree) -> dict:
+    """Frames, reroutes and the tree's links as Blender holds them (names, not objects)."""
+    def parent(node):
+        return node.parent.name if node.parent is not None else None
+
+    frames = {n.name: {"label": n.label, "parent": parent(n), "shrink": n.shrink,
+                       "label_size": n.label_size, "size": (n.width, n.height),
+                       "location": tuple(n.location_absolute),
+                       "nodes": sorted(c.name for c in tree.nodes if c.parent == n
+                                       and c.bl_idname not in ("NodeFrame", "NodeReroute"))}
+              for n in tree.nodes if n.bl_idname == "NodeFrame"}
+    reroutes = {n.name: {"location": tuple(n.location_absolute), "parent": parent(n)}
+                for n in tree.nodes if n.bl_idname == "NodeReroute"}
+    links = sorted((k.from_node.name, k.from_socket.identifier, k.to_node.name,
+                    k.to_socket.identifier) for k in tree.links)
+    return {"frames": frames, "reroutes": reroutes, "links": links}
+
+
+def _framed_tree():
+    """An animator's layout: frame 'inputs' (a, b) inside frame 'network' (sum, limit, one
+    reroute), sum -> limit through two reroutes, limit fanned out to two outputs by one."""
+    from node_tree.graph import Graph
+
+    graph = Graph(name="framed")
+    graph.add("a", "Constant", value=0.5)
+    graph.add("b", "Constant", value=0.25)
+    graph.add("sum", "Add")
+    graph.add("limit", "Clamp", low=0.0, high=0.6)
+    graph.add("stiff", "ControlOutput", targets=[{"channel": "stiffness"}])
+    graph.add("ratio", "ControlOutput", targets=[{"channel": "toe_heel_ratio"}])
+    for source, target in (("a", "sum"), ("b", "sum"), ("sum", "limit"), ("limit", "stiff"),
+                           ("limit", "ratio")):
+        graph.link(source, target)
+    tree = graph_to_tree(graph)
+    nodes, links = tree.nodes, tree.links
+    outer, inner = nodes.new("NodeFrame"), nodes.new("NodeFrame")
+    outer.name, outer.label, outer.location = "network", "The network", (-40.0, 300.0)
+    inner.name, inner.label, inner.label_size = "inputs", "Inputs", 32
+    inner.parent = outer
+    inner.location_absolute = (-30.5, 250.25)
+    outer.shrink = False
+    outer.width, outer.height = 900.5, 420.0
+    for name, place in (("a", (-20.0, 200.0)), ("b", (-20.0, 20.0))):
+        nodes[name].parent = inner
+        nodes[name].location_absolute = place
+    nodes["sum"].parent = nodes["limit"].parent = outer
+    nodes["sum"].location_absolute = (300.0, 100.0)
+    reroutes = {}
+    for name, place in (("r1", (450.0, 80.0)), ("r2", (450.0, -60.0)), ("fan", (700.0, 0.0))):
+        reroutes[name] = nodes.new("NodeReroute")
+        reroutes[name].name = name
+        reroutes[name].location = place
+    reroutes["r2"].parent = outer
+    reroutes["r2"].location_absolute = (451.5, -61.0)
+    for link in list(links):
+        if link.from_node.name in ("sum", "limit"):
+            links.remove(link)
+    sockets = [(nodes["sum"].outputs[0], reroutes["r1"].inputs[0]),
+               (reroutes["r1"].outputs[0], reroutes["r2"].inputs[0]),
+               (reroutes["r2"].outputs[0], nodes["limit"].inputs[0]),
+               (nodes["limit"].outputs[0], reroutes["fan"].inputs[0]),
+               (reroutes["fan"].outputs[0], nodes["stiff"].inputs[0]),
+               (reroutes["fan"].outputs[0], nodes["ratio"].inputs[0])]
+    for source, target in sockets:
+        links.new(source, target)
+    return tree, graph
+
+
+def test_frames_and_reroutes_survive_export_and_import(empty_file, tmp_path):
+    from motionnet_addon.nodes import check_tree
+    from node_tree.json_format import normalised
+    from node_tree.network import compile_graph
+
+    tree, graph = _framed_tree()
+    before = _layout_of(tree)
+    assert len(before["links"]) == 8 and len(before["reroutes"]) == 3
+    assert before["frames"]["inputs"]["nodes"] == ["a", "b"]
+    empty_file.motionnet.tree = tree
+    path = tmp_path / "framed.json"
+    assert bpy.ops.motionnet.export_controller(filepath=str(path)) == {"FINISHED"}
+    data = json.loads(path.read_text())
+    assert [(f["id"], f["parent"], f["nodes"]) for f in data["frames"]] == [
+        ("network", None, ["sum", "limit"]), ("inputs", "network", ["a", "b"])]
+    assert {r["id"]: r["parent"] for r in data["reroutes"]} == {
+        "r1": None, "r2": "network", "fan": None}
+    assert {(k["from"][0], k["to"][0]): k.get("via") for k in data["links"]} == {
+        ("a", "sum"): None, ("b", "sum"): None, ("sum", "limit"): ["r1", "r2"],
+        ("limit", "stiff"): ["fan"], ("limit", "ratio"): ["fan"]}
+
+    assert bpy.ops.motionnet.import_controller(filepath=str(path)) == {"FINISHED"}
+    imported = empty_file.motionnet.tree
+    assert imported != tree
+    after = _layout_of(imported)
+    # the same reroute chains, each shared segment once (8 links, not 9)
+    assert after["links"] == before["links"]
+    assert after["reroutes"].keys() == before["reroutes"].keys()
+    for name, reroute in before["reroutes"].items():
+        assert after["reroutes"][name]["parent"] == reroute["parent"]
+        assert after["reroutes"][name]["location"] == pytest.approx(reroute["location"],
+                                                                    abs=1e-3)
+    assert after["frames"].keys() == before["frames"].keys()
+    for name, frame in before["frames"].items():
+        got = after["frames"][name]
+        for key in ("label", "parent", "nodes", "shrink", "label_size"):
+            assert got[key] == frame[key], (name, key)
+        assert got["location"] == pytest.approx(frame["location"], abs=1e-3)
+        assert got["size"] == pytest.approx(frame["size"], abs=1e-3)
+    assert _locations(imported) == _locations(tree)  # float32 in, float32 out: exact
+    assert imported.nodes["a"].location_absolute[:] == pytest.approx((-20.0, 200.0))
+    # the engine sees the graph the tree was built from: straight links, same values
+    converted = tree_to_graph(imported)
+    assert converted == tree_to_graph(tree) == normalised(graph)
+    assert [(k.from_node, k.to_node) for k in converted.links] == [
+        (k.from_node, k.to_node) for k in graph.links]
+    assert check_tree(imported) == ""
+    net = compile_graph(converted)
+    assert {str(k): v for k, v in net.evaluate(0.5, {}).items()} == {
+        "stiffness": 0.6, "toe_heel_ratio": 0.6}
+    again = tmp_path / "again.json"
+    assert bpy.ops.motionnet.export_controller(filepath=str(again)) == {"FINISHED"}
+    assert again.read_bytes() == path.read_bytes()
+
+
+def test_frames_and_reroutes_in_a_group_tree_survive(empty_file, every_kind_graph, tmp_path):
+    tree = graph_to_tree(every_kind_graph)
+    leg = tree.nodes["leg"].group_tree
+    frame = leg.nodes.new("NodeFrame")
+    frame.name, frame.label = "leg frame", "One leg"
+    inside = [n for n in leg.nodes if n.bl_idname not in ("NodeFrame", "NodeReroute")][:2]
+    for node in inside:
+        node.parent = frame
+    link = next(k for k in leg.links if k.to_node.bl_idname != "NodeReroute")
+    source, target = link.from_socket, link.to_socket
+    leg.links.remove(link)
+    reroute = leg.nodes.new("NodeReroute")
+    reroute.name, reroute.location = "leg bend", (12.0, -34.0)
+    leg.links.new(source, reroute.inputs[0])
+    leg.links.new(reroute.outputs[0], target)
+    before = _layout_of(leg)
+    empty_file.motionnet.tree = tree
+    path = tmp_path / "leg.json"
+    assert bpy.ops.motionnet.export_controller(filepath=str(path)) == {"FINISHED"}
+    group = json.loads(path.read_text())["groups"]["leg"]
+    assert [f["nodes"] for f in group["frames"]] == [[n.name for n in inside]]
+    assert [k.get("via") for k in group["links"]].count(["leg bend"]) == 1
+    assert bpy.ops.motionnet.import_controller(filepath=str(path)) == {"FINISHED"}
+    imported = next(ref.tree for ref in empty_file.motionnet.tree.groups
+                    if ref.tree.group_name == "leg")
+    assert imported != leg
+    assert _layout_of(imported) == before
+    assert tree_to_graph(empty_file.motionnet.tree) == tree_to_graph(tree)

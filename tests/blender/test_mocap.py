@@ -251,6 +251,32 @@ def test_a_second_import_replaces_the_first_in_the_tree(scene, bvh, clip):
     assert "took over" in scene.motionnet_mocap.status
 
 
+def test_a_copy_import_keeps_the_originals_frames_and_places(scene, bvh):
+    """Nodes inside the animator's frame come back inside it, where they were (a parented
+    node's `location` is relative to its frame, so the copy must place them absolutely)."""
+    tree = scene.motionnet.tree
+    frame = tree.nodes.new("NodeFrame")
+    frame.name, frame.label = "legs", "Legs"
+    members = [n for n in tree.nodes if getattr(n, "kind_name", "") == "Feedback"][:2]
+    assert len(members) == 2
+    for node in members:
+        node.parent = frame
+    frame.location_absolute = (frame.location_absolute[0] - 40.0, frame.location_absolute[1])
+    before = {n.name: tuple(n.location_absolute) for n in tree.nodes}
+    assert bpy.ops.motionnet.import_mocap(filepath=str(bvh), into="COPY", frame_first=1,
+                                          frame_last=120, sample_rate="TICK") == {"FINISHED"}
+    copy = scene.motionnet.tree
+    assert copy != tree and {n.name: tuple(n.location_absolute) for n in tree.nodes} == before
+    assert copy.nodes["legs"].label == "Legs"
+    assert {n.name for n in copy.nodes if n.parent == copy.nodes["legs"]} == \
+        {n.name for n in members}
+    kept = [name for name in before if name in copy.nodes]  # some outputs are taken over
+    assert len(kept) >= len(before) - 4
+    for name in kept:
+        assert tuple(copy.nodes[name].location_absolute) == pytest.approx(before[name],
+                                                                          abs=1e-3), name
+
+
 def test_retarget_map_json_and_list_follow_each_other(scene):
     obj = scene.motionnet.character
     owner = obj.motionnet_retarget

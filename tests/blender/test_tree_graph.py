@@ -49,6 +49,18 @@ def test_reroutes_and_frames_are_layout_only(empty_file, every_kind_graph):
     graph = tree_to_graph(tree, fps=60.0)
     assert {(k.from_node, k.to_node) for k in graph.links} == {
         (k.from_node, k.to_node) for k in every_kind_graph.links}
+    # what the engine sees is unchanged (the relinked link is last now)
+    assert graph.nodes == normalised(every_kind_graph).nodes
+    assert sorted(k.describe() for k in graph.links) == sorted(
+        k.describe() for k in every_kind_graph.links)
+    # ... and the layout is recorded: the frame with its node, the reroute on the link
+    assert [(f.id, f.nodes, f.parent) for f in graph.frames] == [(frame.name, ("gain",), None)]
+    assert [(r.id, r.parent) for r in graph.reroutes] == [(reroute.name, None)]
+    assert [(k.from_node, k.to_node, k.via) for k in graph.links if k.via] == [
+        ("clamp", target.node.name, (reroute.name,))]
+    # a muted segment before the reroute leaves the link unfed: it is dropped, as in Blender
+    reroute.inputs[0].links[0].is_muted = True
+    assert len(tree_to_graph(tree, fps=60.0).links) == len(graph.links) - 1
 
 
 def test_errors_show_on_the_node(empty_file):

@@ -106,7 +106,8 @@ class MOTIONNET_OT_import_controller(bpy.types.Operator, ImportHelper):
             self.report({"ERROR"}, f"cannot import {self.filepath}: {error}")
             return {"CANCELLED"}
         show_controller(context, tree, self.use_as_controller)
-        self.report({"INFO"}, f"imported '{tree.name}' ({len(tree.nodes)} nodes)")
+        count = sum(node.bl_idname not in ("NodeFrame", "NodeReroute") for node in tree.nodes)
+        self.report({"INFO"}, f"imported '{tree.name}' ({count} nodes)")
         return {"FINISHED"}
 
 

@@ -18,6 +18,7 @@ it is the 1200 Hz hot path.
 
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import dataclass, field
 
@@ -25,7 +26,7 @@ import mujoco
 import numpy as np
 
 from .errors import ControlError
-from .frames import heading_matrix, heading_quat, quat_from_axis_angle, quat_multiply
+from .frames import heading_yaw, quat_from_axis_angle, quat_multiply, quat_product
 from .support import SupportGeometry
 
 STANCES = ("left", "right", "double", "none")
@@ -130,7 +131,7 @@ class Controller:
         self._dof_body_id = np.array([model.dof_bodyid[d] for d in range(nv)], dtype=int)
         self._parent_id = {b.name: index.body_id(b.parent) for b in character.bodies[1:]}
         self._bodies = {b.name: b for b in character.bodies}
-        self._rest_in_heading: dict[str, np.ndarray] = {}  # child_in_heading of no target
+        self._rest_in_heading: dict[str, list] = {}  # child_in_heading of no target, floats
         self._limit = np.where(index.actuated, index.dof_torque_limit, 0.0)
         self._neg_limit = -self._limit
 
@@ -140,11 +141,12 @@ class Controller:
         self._xquat, self._xpos = data.xquat, data.xpos
         self._root_rot = data.xmat[index.root_id].reshape(3, 3)
         self._com = data.subtree_com[index.root_id]
-        self._com_velocity = data.subtree_linvel[index.root_id]
         self._qfrc_applied = data.qfrc_applied
         self._cdof_flat = data.cdof.reshape(-1)
-        self._subtree_com_flat = data.subtree_com.reshape(-1)
-        self._xanchor_flat = data.xanchor.reshape(-1)
+        # the MjData arrays a step reads, as one flat array (see _data_floats)
+        self._data_floats, (self._cdof_at, self._com_at, self._anchor_at, self._linvel_at,
+                            self._xpos_at, self._qvel_at) = _data_floats(
+            data.cdof, data.subtree_com, data.xanchor, data.subtree_linvel, data.xpos, data.qvel)
         self._xquat_flat = data.xquat.reshape(-1)
         self._xmat = data.xmat.reshape(-1, 3, 3)
         self._qpos0 = model.qpos0
@@ -157,18 +159,23 @@ class Controller:
         self._tau_root = self._tau[0:6]  # views made once: slicing per step costs more
         self._tau_root_rotation = self._tau[3:6]
         self._missing = np.zeros(3)  # the root torque the stance hips supply
-        self._abs_tau = np.zeros(nv)
+        self._scratch = np.zeros(nv)
+        self._pd_terms = np.zeros((2, nv))
+        self._kp_err, self._kd_qvel = self._pd_terms
         self._abs_tau_sum = np.zeros(nv)
         self._steps_this_tick = 0
         self.last_tracking_torque = 0.0
         self.balance_force = np.zeros(3)
-        self._heading_forward = np.array([1.0, 0.0, 0.0])
+        self._heading_forward_floats = (1.0, 0.0, 0.0)
+        self._heading_rotation = np.eye(3)  # the character frame's axes, set at each tick
+        self._heading_flat = self._heading_rotation.reshape(-1)
         self._com_target = np.zeros(3)
         self._desired_velocity = np.zeros(3)
         self._com_error_integral = np.zeros(2)
         self._integral_accel = np.zeros(2)
         self._refresh_balance_constants()
         self._root_orientation = np.array([1.0, 0.0, 0.0, 0.0])
+        self._root_source = None  # the root_orientation tuple _root_orientation comes from
         self._char_frame: list = []
         self._char_layouts: dict[tuple[str, ...], tuple] = {}
         self._ball_models: dict[int, mujoco.MjModel] = {}
@@ -208,22 +215,27 @@ class Controller:
             raise ControlError(f"stance must be one of {STANCES}, got '{t.stance}'")
         if self._steps_this_tick:
             self.last_tracking_torque = float(self._abs_tau_sum.sum()) / self._steps_this_tick
-        self._abs_tau_sum[:] = 0.0
+        self._abs_tau_sum.fill(0.0)
         self._steps_this_tick = 0
-        key = (
+        key = (  # copies (the channels may be changed in place), compared without sorting
             t.stance, t.balance, t.root_control, t.stiffness, t.stance_ankle_stiffness,
-            tuple(sorted(t.joint_stiffness.items())), tuple(sorted(t.gravity_compensation)),
-            tuple((e.body, e.base) for e in t.effectors.values()),
+            dict(t.joint_stiffness), frozenset(t.gravity_compensation),
+            [(e.body, e.base) for e in t.effectors.values()],
         )
         if key != self._structure_key:
             self._update_structure(t)
             self._structure_key = key
         self._update_pose(t)
         self._update_support(sim, t)
+        # each effector's step constants: the point's offset from the body origin (None at
+        # the origin), its gains and target as Python floats
         self._effectors = [
-            (effector, body_id, self._xpos[body_id], dofs, rows,
-             tuple(float(v) for v in effector.target))
-            for effector, (body_id, dofs, rows)
+            (at, None if effector.point == (0.0, 0.0, 0.0) else
+             (self._xpos[body_id], self._xmat[body_id],
+              np.asarray(effector.point, dtype=float)), dofs, motion, velocity, torque,
+             tuple(map(float, effector.target)), effector.kp, effector.kd,
+             effector.max_force)
+            for effector, (body_id, at, dofs, motion, velocity, torque)
             in zip(t.effectors.values(), self._effector_slots, strict=True)
         ]
 
@@ -237,6 +249,10 @@ class Controller:
         elif legs and t.stance == "double":
             stance_legs = ["left", "right"]
         self._stance_legs = stance_legs
+        self._stance_soles = [(legs[leg].foot, self.support.soles[legs[leg].foot])
+                              for leg in stance_legs]
+        self._ankle_axes_z = np.array([6 * int(legs[leg].ankle_dofs[0]) + 5
+                                       for leg in stance_legs], dtype=int)
 
         stiffness = np.full(self.model.nv, float(t.stiffness))
         for body, multiplier in t.joint_stiffness.items():
@@ -252,6 +268,9 @@ class Controller:
             self._kd[0:6] = 0.0
             self._kp[3:6] = self.root_kp
             self._kd[3:6] = self.root_kd
+        # [kp; -kd]: times [err; qvel], one multiply and one add give kp err - kd qvel to the
+        # bit (a - b is a + (-b), and (-kd) qvel is -(kd qvel))
+        self._pd_gains = np.stack((self._kp, -self._kd))
 
         gc_dofs = _cat([index.joint(b).dofs for b in sorted(t.gravity_compensation)])
         self._gc_count = len(gc_dofs)
@@ -263,6 +282,7 @@ class Controller:
         self._gc_axes = _flat_by_column(gc_dofs, 6, 2).reshape(2, -1)
         self._gc_com = _swap_rows(_flat_by_column(self._dof_body_id[gc_dofs], 3, 2))
         self._gc_anchor = _swap_rows(_flat_by_column(self._dof_jnt[gc_dofs], 3, 2))
+        self._gc_lever = np.zeros((2, len(gc_dofs)))
         self._gc_terms = np.zeros((2, len(gc_dofs)))
         self._gc_terms_x, self._gc_terms_y = self._gc_terms  # ax * ry and ay * rx
 
@@ -276,28 +296,16 @@ class Controller:
         self._bal_count = len(bal)
         self._bal_dofs = bal
         # the negated share: -(share * x) and (-share) * x are the same double
-        self._bal_neg_share = -1.0 / max(len(balanced), 1)
+        self._bal_neg_shares = np.full(len(bal), -1.0 / max(len(balanced), 1))
         self._bal_lin = _flat(bal, 6, 3).reshape(-1, 3) + 3
         self._roll_transfer = [
             (int(legs[leg].ankle_dofs[1]), legs[leg].hip_dofs,
              _flat(legs[leg].hip_dofs, 6, 3).reshape(-1, 3))
             for leg in balanced
         ] if self._ankle_count else []
-        # per ankle DOF (pitch, roll of each stance leg): the weight's moment, and the lowest
-        # and highest torque the foot bears; set each tick by _update_ankle_limits
-        self._ankle_bounds = [(0.0, 0.0, 0.0)] * self._ankle_count
-
-        # gravity compensation and balance torques land in one buffer; when no DOF gets both,
-        # and no hip the roll transfer touches is compensated, one `tau[dofs] += buffer` adds
-        # them with each DOF's sums in the original order (gravity, roll transfer, balance)
-        self._gc_bal_torque = np.zeros(len(gc_dofs) + len(bal))
-        self._gc_torque = self._gc_bal_torque[:len(gc_dofs)]
-        self._bal_torque = self._gc_bal_torque[len(gc_dofs):]
-        self._gc_bal_dofs = _cat([gc_dofs, bal])
-        roll_hips = _cat([hip_dofs for _, hip_dofs, _ in self._roll_transfer])
-        self._gc_bal_merged = bool(
-            len(gc_dofs) and len(bal) and not np.intersect1d(gc_dofs, bal).size
-            and not np.intersect1d(gc_dofs, roll_hips).size)
+        # per stance leg: the weight's moment about the ankle's pitch axis, and the lowest and
+        # highest pitch and roll torques the foot bears; set each tick by _update_ankle_limits
+        self._ankle_bounds = [(0.0, 0.0, 0.0, 0.0, 0.0)] * (self._ankle_count // 2)
 
         # both hips take part in the root rule whenever a stance is set: the swing hip's share
         # is its foot's share of the ground load, zero once the foot is off the ground
@@ -311,11 +319,74 @@ class Controller:
         self._hip_rows = slice(-self._hip_count, None)  # the hips are the pelvis's last children
         self._hip_share = np.zeros(self._hip_count)
 
-        self._effector_slots = []
-        for effector in t.effectors.values():
-            dofs = index.chain_dofs(effector.body, effector.base)
-            self._effector_slots.append(
-                (index.body_id(effector.body), dofs, _flat(dofs, 6, 6).reshape(-1, 6)))
+        effector_dofs = [index.chain_dofs(e.body, e.base) for e in t.effectors.values()]
+
+        # the torques of gravity compensation, balance, the effectors and the root rule land
+        # in one buffer, a slice each. When none of the first three touches a pelvis child
+        # (whose torques the root rule reads, and the roll transfer writes), one `np.add.at`
+        # adds the whole buffer: it adds in index order, repeated DOFs included, so each DOF
+        # sums its terms in the original order (gravity, roll transfer, balance, effectors,
+        # root rule) at a third of the cost of one `tau[dofs] += part` per part
+        hip_dofs = self._hip_dofs if self._free_root else self._hip_dofs[:0]
+        parts = [gc_dofs, bal, *effector_dofs, hip_dofs]
+        self._added = np.zeros(sum(len(dofs) for dofs in parts))
+        self._added_dofs = _cat(parts)
+        slices, start = [], 0
+        for dofs in parts:
+            slices.append(self._added[start:start + len(dofs)])
+            start += len(dofs)
+        self._gc_torque, self._bal_torque = slices[0], slices[1]
+        self._hip_torque = slices[-1]
+        self._added_at_once = bool(len(self._added_dofs)) and not np.intersect1d(
+            _cat(parts[:-1]), self._pelvis_dofs).size
+
+        # every MjData entry a step reads is copied by one `take` into one buffer, whose
+        # views, shaped for their products, are made here once: gravity compensation's axes,
+        # COMs and anchors, the balance's linear parts, each effector's motion axes and
+        # velocities, the pelvis children's axes, and the step's Python floats (the COM, its
+        # velocity when balancing, each effector body's origin). Each view starts 16-byte
+        # aligned, as a new array does: BLAS's a.dot(x) gives other bits for a matrix 8 bytes
+        # off (tests/test_control_hot_path.py)
+        count = len(effector_dofs)
+        body_ids = [index.body_id(effector.body) for effector in t.effectors.values()]
+        xyz = np.arange(3)
+        floats = [self._com_at + 3 * self._root_id + xyz]
+        if len(bal):
+            floats.append(self._linvel_at + 3 * self._root_id + xyz)
+        floats += [self._xpos_at + 3 * body_id + xyz for body_id in body_ids]
+        reads = [self._cdof_at + self._gc_axes, self._com_at + self._gc_com,
+                 self._anchor_at + self._gc_anchor, self._cdof_at + self._bal_lin,
+                 *[self._cdof_at + _flat(dofs, 6, 6).reshape(-1, 6) for dofs in effector_dofs],
+                 *[self._qvel_at + dofs for dofs in effector_dofs],
+                 self._cdof_at + self._pelvis_axes, _cat(floats)]
+        # the buffer starts with the PD's inputs as one (2, nv) array: err, which
+        # mj_differentiatePos writes, and qvel, the take's first entries
+        nv = self.model.nv
+        starts, index_parts, end = [], [self._qvel_at + np.arange(nv)], 2 * nv
+        for read in reads:
+            start = end + end % 2  # an even offset in a 16-byte aligned buffer
+            starts.append(start)
+            # the padding reads the flat array's first entry: the take stays one copy
+            index_parts.append(np.zeros(start - end, dtype=int))
+            index_parts.append(read.reshape(-1))
+            end = start + read.size
+        self._read_index = _cat(index_parts)
+        buffer = _aligned_zeros(end)
+        self._err, self._pd_inputs = buffer[:nv], buffer[:2 * nv].reshape(2, nv)
+        self._char_layouts.clear()  # their error views are into the old buffer
+        self._reads = buffer[nv:]  # what the take writes
+        views = [buffer[start:start + read.size].reshape(read.shape)
+                 for start, read in zip(starts, reads, strict=True)]
+        self._gc_axis_rows, self._gc_com_rows, self._gc_anchor_rows = views[:3]
+        self._bal_lin_rows = views[3]
+        self._pelvis_axis_rows, self._read_floats = views[-2], views[-1]
+        self._hip_axis_rows = views[-2][self._hip_rows]  # the hips are the last children
+        first_point = 6 if len(bal) else 3  # where the effectors' origins start in the floats
+        self._effector_slots = [
+            (body_id, first_point + 3 * k, dofs, motion, velocity, torque)
+            for k, (body_id, dofs, motion, velocity, torque) in enumerate(zip(
+                body_ids, effector_dofs, views[4:4 + count], views[4 + count:4 + 2 * count],
+                slices[2:-1], strict=True))]
 
     def _update_pose(self, t: ControlTargets) -> None:
         """Joint targets into qtarget; character-frame joints become world targets."""
@@ -344,23 +415,29 @@ class Controller:
         if t.feet_in_character_frame and self._free_root:
             for leg in self._legs.values():
                 frames.setdefault(leg.foot, "character")
-        root = np.asarray(t.root_orientation, dtype=float)
-        norm2 = float(root @ root) if root.shape == (4,) else 0.0
-        if not norm2 > 1e-18:
-            raise ControlError(f"root orientation must be a non-zero quaternion, got {root}")
-        self._root_orientation = root / math.sqrt(norm2)
+        # normalised again only when it changes: the same tuple (immutable) as the last tick's
+        source = t.root_orientation
+        if not (type(source) is tuple and source is self._root_source):
+            root = np.asarray(source, dtype=float)
+            norm2 = float(root @ root) if root.shape == (4,) else 0.0
+            if not norm2 > 1e-18:
+                raise ControlError(f"root orientation must be a non-zero quaternion, got {root}")
+            self._root_orientation = root / math.sqrt(norm2)
+            self._root_source = source if type(source) is tuple else None
 
-        data = self._data
-        # the heading frame of this tick, shared with _update_support's desired velocity
-        self._heading_rotation = heading_matrix(data.xquat[self._root_id])
+        # the heading frame of this tick, shared with _update_support's desired velocity:
+        # frames.yaw_matrix and yaw_quat, written with as few numpy calls as they can be (at
+        # the tick, after the physics steps, each call costs microseconds)
+        yaw = heading_yaw(*self._xquat[self._root_id].tolist())
+        c, s = math.cos(yaw), math.sin(yaw)
+        self._heading_flat[:] = (c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
         if self._free_root:
-            heading = heading_quat(data.xquat[self._root_id])
-            self._heading_forward[:] = self._heading_rotation[:, 0]
-            self._heading_forward_floats = tuple(self._heading_forward.tolist())
-            mujoco.mju_mulQuat(self._qtarget_root, heading, self._root_orientation)
+            heading_floats = (math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw))
+            self._heading_forward_floats = (c, s, 0.0)  # the matrix's first column
+            mujoco.mju_mulQuat(self._qtarget_root, np.array(heading_floats),
+                               self._root_orientation)
         else:
-            heading = _IDENTITY
-            self._heading_forward[:] = (1.0, 0.0, 0.0)
+            heading_floats = (1.0, 0.0, 0.0, 0.0)
             self._heading_forward_floats = (1.0, 0.0, 0.0)
         char_bodies = []
         for body, frame in frames.items():
@@ -371,9 +448,9 @@ class Controller:
         layout = self._char_layouts.get(tuple(char_bodies))
         if layout is None:
             layout = self._char_layout(char_bodies)
-        self._char_model, self._char_quats, self._char_rotations, joints = layout
-        targets, char_frame = [], []
-        for body, slots, joint_err, rotation, axis_rows in joints:
+        self._char_model, self._char_quats, self._char_rotations, joints, targets = layout
+        targets, char_frame = list(targets), []
+        for body, slots, joint_err, rotation, axis_rows, at in joints:
             value = wanted.get(body)
             if value is None:
                 # no target: the rest orientation, the same every tick (the feet by default)
@@ -381,15 +458,15 @@ class Controller:
                 if child is None:
                     value = _IDENTITY if slots.type == "ball" else np.zeros(len(slots.dofs))
                     child = self._rest_in_heading[body] = self._child_in_heading(
-                        body, slots, value)
+                        body, slots, value).tolist()
             else:
-                child = self._child_in_heading(body, slots, value)
-            targets.append(quat_multiply(heading, child))
+                child = self._child_in_heading(body, slots, value).tolist()
+            targets[at:at + 4] = quat_product(heading_floats, child)  # quat_multiply, in floats
             # the child's orientation error comes in its own frame; these rows project it on
             # the joint's DOF axes (the identity for a ball joint)
             local_axes = self._cdof_flat[axis_rows].dot(self._xmat[slots.body_id])
             char_frame.append((joint_err, local_axes, rotation))
-        self._char_targets = np.concatenate(targets) if targets else np.zeros(0)
+        self._char_targets = np.array(targets)
         self._char_frame = char_frame
 
     def _char_layout(self, bodies: list[str]) -> tuple:
@@ -397,19 +474,29 @@ class Controller:
 
         Every child's rotation error, mju_subQuat(world target, child quat), comes from one
         mj_differentiatePos call on a model of as many ball joints (whose difference is exactly
-        that mju_subQuat): one MuJoCo call per step instead of one per joint.
+        that mju_subQuat): one MuJoCo call per step instead of one per joint. The call reads
+        the orientations of the whole range of bodies from the first to the last of these
+        (a view of xquat, where a gather would cost a call per step); the bodies in between
+        get the identity as their target, and their errors are not used.
         """
+        if not bodies:
+            return None, None, np.zeros(0), [], []
+        ids = [self.index.joint(body).body_id for body in bodies]
+        first = min(ids)
+        span = max(ids) - first + 1
         joints = []
-        rotations = np.zeros(3 * len(bodies))
-        for k, body in enumerate(bodies):
+        rotations = np.zeros(3 * span)
+        for body, body_id in zip(bodies, ids, strict=True):
             slots = self.index.joint(body)
-            first, last = int(slots.dofs[0]), int(slots.dofs[-1]) + 1
-            if last - first != len(slots.dofs):
+            start, stop = int(slots.dofs[0]), int(slots.dofs[-1]) + 1
+            if stop - start != len(slots.dofs):
                 raise ControlError(f"joint '{body}': its DOFs are not contiguous")
-            joints.append((body, slots, self._err[first:last], rotations[3 * k:3 * k + 3],
-                           _flat(slots.dofs, 6, 3).reshape(-1, 3)))  # the DOFs' rotation axes
-        layout = (self._ball_model(len(bodies)) if bodies else None,
-                  _flat([joint[1].body_id for joint in joints], 4, 4), rotations, joints)
+            k = body_id - first
+            joints.append((body, slots, self._err[start:stop], rotations[3 * k:3 * k + 3],
+                           _flat(slots.dofs, 6, 3).reshape(-1, 3),  # the DOFs' rotation axes
+                           4 * k))  # where its target goes
+        layout = (self._ball_model(span), self._xquat_flat[4 * first:4 * (first + span)],
+                  rotations, joints, [1.0, 0.0, 0.0, 0.0] * span)
         self._char_layouts[tuple(bodies)] = layout
         return layout
 
@@ -457,10 +544,10 @@ class Controller:
                 # touched down yet (or a swing foot still carrying weight) is not left to
                 # hold the pelvis with a leg in the air
                 shares = (left / total, right / total)
-            self._hip_share[:3] = shares[0]
-            self._hip_share[3:] = shares[1]
+            first = min(3, self._hip_count)  # the left hip's DOFs come first
+            self._hip_share[:] = (shares[0],) * first + (shares[1],) * (self._hip_count - first)
         if not self._bal_count:
-            self._com_error_integral[:] = 0.0
+            self._com_error_integral = np.zeros(2)
             return
         if self._ankle_count:
             self._update_ankle_limits(sim, forces)
@@ -472,17 +559,20 @@ class Controller:
         # fraction of the calls); integrate only near the target, so a large shift does not
         # wind it up
         gains = self.gains
-        target_x, target_y = self._com_target[:2].tolist()
-        com_x, com_y = sim.data.subtree_com[self._root_id][:2].tolist()
+        target_x, target_y, _ = self._com_target.tolist()
+        com_x, com_y, _ = self._com.tolist()
         integral = []
         for error, previous in zip((target_x - com_x, target_y - com_y),
                                    self._com_error_integral.tolist(), strict=True):
             error = error if abs(error) < gains.integral_zone else 0.0
             value = previous + error / sim.animation_hz
             integral.append(min(max(value, -gains.max_integral), gains.max_integral))
+        ix, iy = gains.ki * integral[0], gains.ki * integral[1]
         self._com_error_integral = np.array(integral)
-        self._integral_accel = gains.ki * self._com_error_integral
-        self._refresh_balance_constants()
+        self._integral_accel = np.array((ix, iy))
+        dvx, dvy, _ = self._desired_velocity.tolist()
+        self._balance_constants = (gains.kp, gains.kd, target_x, target_y, dvx, dvy, ix, iy,
+                                   gains.max_accel)
 
     def _refresh_balance_constants(self) -> None:
         gains = self.gains
@@ -495,17 +585,17 @@ class Controller:
     def _update_ankle_limits(self, sim, forces: dict[str, float]) -> None:
         """Per stance ankle: the pitch and roll torque its foot's contact can bear, and the
         weight's moment about its pitch axis (the vertical part of the virtual COM force)."""
-        legs = [self._legs[leg] for leg in self._stance_legs]
+        legs = self._stance_soles
         weight = self.total_mass * self._gravity
-        cdof = sim.data.cdof
+        shares = self._hip_share.tolist()
+        axes_z = self._cdof_flat[self._ankle_axes_z].tolist()  # z of each pitch axis
         bounds = []
-        for k, leg in enumerate(legs):
-            sole = self.support.soles[leg.foot]
-            load = max(forces[leg.foot], 0.0)
-            share = 1.0 if len(legs) == 1 else self._hip_share[3 * k] if self._hip_count else 0.5
-            bounds.append((float(-share * weight * cdof[leg.ankle_dofs[0], 5]),
-                           -load * sole.heel_distance, load * sole.toe_distance))
-            bounds.append((0.0, -load * sole.half_width, load * sole.half_width))
+        for k, (foot, sole) in enumerate(legs):
+            load = max(forces[foot], 0.0)
+            share = 1.0 if len(legs) == 1 else shares[3 * k] if self._hip_count else 0.5
+            bounds.append((-share * weight * axes_z[k],
+                           -load * sole.heel_distance, load * sole.toe_distance,
+                           -load * sole.half_width, load * sole.half_width))
         self._ankle_bounds = bounds
 
     # -- 1200 Hz: arrays to torques ---------------------------------------------------------
@@ -514,23 +604,28 @@ class Controller:
 
         This runs at every physics step, where each numpy or MuJoCo call costs more than the
         arithmetic on these few dozen numbers (bench/physics_speed.py). So it makes as few
-        calls as it can: buffers, views and index arrays shaped for the gathers are made when
-        the structure or the tick changes; ufuncs take a positional `out`; `a.dot(b)`,
-        `x.dot(A)` and `np.dot(a, b, out)` replace `a @ b` and `A.T @ x` (the same BLAS call
-        at a fraction of the overhead); small vectors are Python floats. Each number is still
-        computed by the same IEEE operations in the same order, so the torques, and every
-        trajectory, are the same to the bit as those of the plain array code.
+        calls as it can: buffers, views and index arrays are made when the structure or the
+        tick changes; one `take` copies every MjData entry the step reads into views shaped
+        for their products; ufuncs take a positional `out`; `a.dot(b)`, `x.dot(A)` and
+        `a.dot(b, out)` replace `a @ b` and `A.T @ x` (the same BLAS call at a fraction of the
+        overhead); the parts' torques are added by one `np.add.at`; small vectors are Python
+        floats. Each number is still computed by the same IEEE operations in the same order,
+        so the torques, and every trajectory, are the same to the bit as those of the plain
+        array code (tests/test_control_hot_path.py checks each shortcut).
         """
-        err = self._err
+        err, tau, scratch = self._err, self._tau, self._scratch
+        if self._bal_count:
+            mujoco.mj_subtreeVel(self.model, self._data)  # the COM velocity the take reads
+        # qvel and every MjData entry read below, into their views (all indices are valid)
+        self._data_floats.take(self._read_index, None, self._reads, "wrap")
         mujoco.mj_differentiatePos(self.model, err, 1.0, self._qpos, self._qtarget)
         if self._char_frame:
             mujoco.mj_differentiatePos(self._char_model, self._char_rotations, 1.0,
-                                       self._xquat_flat[self._char_quats], self._char_targets)
+                                       self._char_quats, self._char_targets)
             for joint_err, local_axes, rotation in self._char_frame:
-                np.dot(local_axes, rotation, joint_err)
-        tau, scratch = self._tau, self._abs_tau
-        np.multiply(self._kp, err, tau)
-        np.subtract(tau, np.multiply(self._kd, self._qvel, scratch), tau)
+                local_axes.dot(rotation, joint_err)
+        np.multiply(self._pd_inputs, self._pd_gains, self._pd_terms)
+        np.add(self._kp_err, self._kd_qvel, tau)  # kp err + (-kd qvel)
         free_root = self._free_root
         if free_root:
             # the root's "PD" is the virtual torso servo of 3.4.2, never applied as a force
@@ -539,31 +634,32 @@ class Controller:
         np.add(self._abs_tau_sum, np.abs(tau, scratch), self._abs_tau_sum)
         self._steps_this_tick += 1
 
+        # each part below writes its torques into its slice of `_added`; added at once at the
+        # end, or (when a part touches a pelvis child) right away, in the same order
         cdof = self._cdof_flat
+        floats = self._read_floats.tolist()  # COM, [COM velocity], [effector origins]
+        at_once = self._added_at_once
         if self._gc_count:
             # z of (axis x lever) times the weight hanging below the joint
-            np.multiply(cdof[self._gc_axes], np.subtract(
-                self._subtree_com_flat[self._gc_com], self._xanchor_flat[self._gc_anchor]),
-                self._gc_terms)
+            lever = np.subtract(self._gc_com_rows, self._gc_anchor_rows, self._gc_lever)
+            np.multiply(self._gc_axis_rows, lever, self._gc_terms)
             gc_torque = np.subtract(self._gc_terms_x, self._gc_terms_y, self._gc_torque)
             np.multiply(self._gc_weight, gc_torque, gc_torque)
-            if not self._gc_bal_merged:
+            if not at_once:
                 tau[self._gc_dofs] += gc_torque
-        if self._bal_count or self._effectors:
-            com = self._com.tolist()
         if self._bal_count:
-            self._add_balance(tau, cdof, com)
-            if not self._gc_bal_merged:
+            self._add_balance(tau, cdof, floats)
+            if not at_once:
                 tau[self._bal_dofs] += self._bal_torque
-        if self._gc_bal_merged:
-            tau[self._gc_bal_dofs] += self._gc_bal_torque
         for effector in self._effectors:
-            self._add_effector(tau, cdof, com, *effector)
+            self._add_effector(floats, *effector)
+            if not at_once:
+                tau[effector[2]] += effector[5]  # its DOFs, its torques
         if free_root and self._hip_count:
             # pelvis torque = -(sum of its children's joint torques): the stance hips supply
             # what the root servo wants beyond the other children, split by foot load; each
             # hip keeps its own PD torque, so the legs' relative posture stays controlled
-            axes = cdof[self._pelvis_axes]
+            axes = self._pelvis_axis_rows
             rx, ry, rz = root_torque.tolist()
             cx, cy, cz = tau[self._pelvis_dofs].dot(axes).tolist()  # the BLAS call of axes.T @
             mx, my, mz = -rx - cx, -ry - cy, -rz - cz
@@ -576,19 +672,20 @@ class Controller:
                 mx, my, mz = mx - along * fx, my - along * fy, mz - along * fz
             missing = self._missing
             missing[0], missing[1], missing[2] = mx, my, mz
-            hips = axes[self._hip_rows].dot(missing)
-            tau[self._hip_dofs] += np.multiply(self._hip_share, hips, hips)
+            np.multiply(self._hip_share, self._hip_axis_rows.dot(missing), self._hip_torque)
+            if not at_once:
+                tau[self._hip_dofs] += self._hip_torque
+        if at_once:
+            np.add.at(tau, self._added_dofs, self._added)
         np.minimum(tau, self._limit, tau)
         np.maximum(tau, self._neg_limit, self._qfrc_applied)
 
-    def _add_balance(self, tau, cdof, com) -> None:
+    def _add_balance(self, tau, cdof, floats) -> None:
         """The virtual COM force as stance-leg torques: J^T of the foot-based COM Jacobian.
 
-        The torques go to `_bal_torque`; before_step adds them (with gravity compensation's).
+        The torques go to `_bal_torque`; before_step adds them.
         """
-        mujoco.mj_subtreeVel(self.model, self._data)
-        cx, cy, _ = com
-        vx, vy, _ = self._com_velocity.tolist()
+        cx, cy, _, vx, vy = floats[:5]  # the COM and its velocity
         kp, kd, tx, ty, dvx, dvy, ix, iy, max_accel = self._balance_constants
         ax = kp * (tx - cx) + kd * (dvx - vx) + ix
         ay = kp * (ty - cy) + kd * (dvy - vy) + iy
@@ -597,61 +694,70 @@ class Controller:
         force = self.balance_force
         force[0], force[1] = scale * ax, scale * ay
         # cdof's linear part is axis x (COM - anchor): the foot-based COM Jacobian's column;
-        # the push on each DOF is minus its share of J^T F
-        share = self._bal_neg_share
-        push = [share * value for value in cdof[self._bal_lin].dot(force).tolist()]
+        # the push on each DOF is minus its share of J^T F, written straight into the buffer
+        # before_step adds (an array of the share: a Python scalar operand costs twice as much)
+        bal = self._bal_torque
+        np.multiply(self._bal_lin_rows.dot(force), self._bal_neg_shares, bal)
         if self._ankle_count:
             # a foot bears only the ankle torque that keeps its centre of pressure inside it;
             # with both feet down the roll excess goes to the hip (the parallelogram's force)
             double = self._double_contact
-            for k, (weight, low, high) in enumerate(self._ankle_bounds):
-                value = push[k] + weight
-                kept = _clamp(value, low, high)
-                push[k] = kept
-                if double and k % 2:
+            push = bal.tolist()
+            for leg, (weight, low, high, roll_low, roll_high) in enumerate(self._ankle_bounds):
+                # _clamp, inlined (a call per ankle DOF costs more than the comparisons), of
+                # the pitch torque and the weight's moment, then of the roll torque
+                pitch = 2 * leg
+                value = push[pitch] + weight
+                kept = low if value <= low else value
+                bal[pitch] = high if kept >= high else kept
+                value = push[pitch + 1] + 0.0  # the roll axis bears no weight moment
+                kept = roll_low if value <= roll_low else value
+                kept = roll_high if kept >= roll_high else kept
+                bal[pitch + 1] = kept
+                if double:
                     roll_excess = value - kept
                     if roll_excess != 0.0:
-                        roll_dof, hip_dofs, hip_axes = self._roll_transfer[k // 2]
+                        roll_dof, hip_dofs, hip_axes = self._roll_transfer[leg]
                         axis = cdof[6 * roll_dof:6 * roll_dof + 3]
                         tau[hip_dofs] -= roll_excess * cdof[hip_axes].dot(axis)
-        self._bal_torque[:] = push
 
-    def _add_effector(self, tau, cdof, com, effector, body_id, point, dofs, rows,
-                      target) -> None:
+    def _add_effector(self, floats, at, offset, dofs, motion, velocity, torque, target, kp,
+                      kd, max_force) -> None:
         """J^T of a virtual spring-damper at a body point, from MuJoCo's motion axes.
 
         A DOF's Jacobian column at point p is lin + rot x (p - c), with (rot, lin) its cdof
         and c the COM that cdof refers to; so J^T F is cdof . [(p - c) x F, F].
         """
-        motion = cdof[rows]
-        if effector.point != (0.0, 0.0, 0.0):
-            point = point + self._xmat[body_id].dot(np.asarray(effector.point, dtype=float))
-        px, py, pz = point.tolist()
-        cx, cy, cz = com
+        if offset is None:
+            px, py, pz = floats[at:at + 3]  # the body's origin
+        else:
+            origin, rotation, local = offset
+            px, py, pz = (origin + rotation.dot(local)).tolist()
+        cx, cy, cz = floats[:3]  # the COM
         dx, dy, dz = px - cx, py - cy, pz - cz
         # the BLAS call of motion.T @ qvel[dofs]
-        wx, wy, wz, vx, vy, vz = self._qvel[dofs].dot(motion).tolist()
+        wx, wy, wz, vx, vy, vz = velocity.dot(motion).tolist()
         vx += wy * dz - wz * dy  # the point's velocity from the chain's own motion
         vy += wz * dx - wx * dz
         vz += wx * dy - wy * dx
         tx, ty, tz = target
-        kp, kd = effector.kp, effector.kd
         fx = kp * (tx - px) - kd * vx
         fy = kp * (ty - py) - kd * vy
         fz = kp * (tz - pz) - kd * vz
         norm = math.sqrt(fx * fx + fy * fy + fz * fz)
-        if norm > effector.max_force:
-            scale = effector.max_force / norm
+        if norm > max_force:
+            scale = max_force / norm
             fx, fy, fz = fx * scale, fy * scale, fz * scale
         wrench = np.array((dy * fz - dz * fy, dz * fx - dx * fz, dx * fy - dy * fx, fx, fy, fz))
-        tau[dofs] += motion.dot(wrench)
+        motion.dot(wrench, torque)
 
     # -- state and read-outs ------------------------------------------------------------------
     def get_state(self) -> dict:
         """What the controller carries from tick to tick, for Simulation.snapshot()."""
         return {
-            "integral": self._com_error_integral.copy(),
-            "integral_accel": self._integral_accel.copy(),
+            # the two integral arrays are replaced, never changed in place: no copies needed
+            "integral": self._com_error_integral,
+            "integral_accel": self._integral_accel,
             "abs_tau_sum": self._abs_tau_sum.copy(),
             "steps": self._steps_this_tick,
             "last_tracking_torque": self.last_tracking_torque,
@@ -682,6 +788,29 @@ _IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
 def _cat(arrays: list) -> np.ndarray:
     return np.concatenate(arrays).astype(int) if arrays else np.zeros(0, dtype=int)
+
+
+def _data_floats(*arrays: np.ndarray) -> tuple[np.ndarray, list[int]]:
+    """One flat float64 array over the memory of `arrays`, and where each starts in it, so
+    one gather reads from all of them. It is only ever indexed inside the arrays, so it is
+    safe whatever their layout (MuJoCo keeps MjData's arrays in one buffer: the span is a
+    few kB); like every view the controller keeps, it is valid while the MjData lives."""
+    addresses = [array.ctypes.data for array in arrays]
+    if any(array.dtype != np.float64 or not array.flags.c_contiguous for array in arrays):
+        raise ControlError("MjData arrays must be contiguous float64")
+    base = min(addresses)
+    end = max(address + array.nbytes for address, array in zip(addresses, arrays, strict=True))
+    if any((address - base) % 8 for address in addresses):
+        raise ControlError("MjData arrays are not 8-byte aligned to each other")
+    span = (ctypes.c_double * ((end - base) // 8)).from_address(base)
+    return np.ctypeslib.as_array(span), [(address - base) // 8 for address in addresses]
+
+
+def _aligned_zeros(n: int) -> np.ndarray:
+    """n zeros starting on a 16-byte boundary (numpy's own allocations are, but not always)."""
+    raw = np.zeros(n + 1)
+    start = (-raw.ctypes.data % 16) // 8
+    return raw[start:start + n]
 
 
 def _flat(rows: np.ndarray, width: int, take: int) -> np.ndarray:

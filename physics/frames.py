@@ -16,14 +16,7 @@ def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     if a.ndim == 1 and b.ndim == 1:
-        aw, ax, ay, az = a.tolist()
-        bw, bx, by, bz = b.tolist()
-        return np.array((
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ))
+        return np.array(quat_product(a.tolist(), b.tolist()))
     aw, ax, ay, az = np.moveaxis(a, -1, 0)
     bw, bx, by, bz = np.moveaxis(b, -1, 0)
     return np.stack(
@@ -34,6 +27,18 @@ def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
             aw * bz + ax * by - ay * bx + az * bw,
         ),
         axis=-1,
+    )
+
+
+def quat_product(a, b) -> tuple[float, float, float, float]:
+    """Hamilton product a * b of two quaternions given as four Python floats each."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
     )
 
 
@@ -85,7 +90,12 @@ def quat_to_rotation_vector(q: np.ndarray) -> np.ndarray:
 
 def heading_angle(q: np.ndarray) -> float:
     """Yaw of the body's forward (x) axis projected on the ground plane."""
-    w, x, y, z = np.asarray(q, dtype=float)
+    # Python floats: the same IEEE operations as on numpy scalars, at a fraction of the cost
+    return heading_yaw(*np.asarray(q, dtype=float).tolist())
+
+
+def heading_yaw(w: float, x: float, y: float, z: float) -> float:
+    """`heading_angle` of the quaternion (w, x, y, z) given as Python floats."""
     forward_x = 1 - 2 * (y * y + z * z)
     forward_y = 2 * (x * y + w * z)
     return math.atan2(forward_y, forward_x)
@@ -93,12 +103,20 @@ def heading_angle(q: np.ndarray) -> float:
 
 def heading_quat(q: np.ndarray) -> np.ndarray:
     """The character frame of a root with world orientation q (a rotation about z)."""
-    yaw = heading_angle(q)
-    return np.array([math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)])
+    return yaw_quat(heading_angle(q))
 
 
 def heading_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrix of the character frame (columns: forward, left, up in world)."""
-    yaw = heading_angle(q)
+    return yaw_matrix(heading_angle(q))
+
+
+def yaw_quat(yaw: float) -> np.ndarray:
+    """The rotation by `yaw` about world z, as a quaternion."""
+    return np.array([math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)])
+
+
+def yaw_matrix(yaw: float) -> np.ndarray:
+    """The rotation by `yaw` about world z, as a matrix."""
     c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return np.array((c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)).reshape(3, 3)  # flat: faster

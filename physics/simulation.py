@@ -29,6 +29,10 @@ _MUJOCO_CHECKS = (
 FALL_HEIGHT_FRACTION = 0.6
 _STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 _BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+# what mj_step1 computes from (with the model): positions, velocities, activations, mocap
+_STEP1_INPUTS = (mujoco.mjtState.mjSTATE_QPOS | mujoco.mjtState.mjSTATE_QVEL
+                 | mujoco.mjtState.mjSTATE_ACT | mujoco.mjtState.mjSTATE_MOCAP_POS
+                 | mujoco.mjtState.mjSTATE_MOCAP_QUAT)
 
 
 class StepController(Protocol):
@@ -113,9 +117,11 @@ class Simulation:
         # buffer keep it to a few array calls (pybind struct lookups cost microseconds)
         self._warning_counts = self.data.warning.number
         self._warnings_seen = {int(kind): 0 for kind, _ in _MUJOCO_CHECKS}
-        self._speed = np.zeros(self.model.nv)
+        self._qvel = self.data.qvel
         self._good_state = np.zeros(mujoco.mj_stateSize(self.model, _STATE))
         self._good_extra: tuple = ([], None)
+        size = mujoco.mj_stateSize(self.model, _STEP1_INPUTS)
+        self._tick_inputs = (np.zeros(size), np.zeros(size))
         mujoco.mj_forward(self.model, self.data)
         self.standing_root_height = float(self.data.xpos[self.index.root_id][2])
 
@@ -140,6 +146,13 @@ class Simulation:
         simulation goes back to the last good state, replays step by step to name the first
         DOF that went bad, and is left at that last good state.
         """
+        self._advance(n, forwarded=False)
+
+    def _advance(self, n: int, forwarded: bool) -> None:
+        """`step(n)`; `forwarded`: mj_forward has just run on the current state, so the first
+        step skips mj_step1, whose kinematics, contacts and velocities it would recompute to
+        the same bits (mj_forward is mj_step1's stages followed by those of mj_step2, which
+        the step still runs, and it leaves the solver's warm start alone)."""
         model, data = self.model, self.data
         step1, step2 = mujoco.mj_step1, mujoco.mj_step2
         before_step = self.controller.before_step if self.controller is not None else None
@@ -147,8 +160,9 @@ class Simulation:
         self._remember_good_state()
         for i in range(n):
             if self._pushes:
-                self._apply_pushes()
-            step1(model, data)
+                self._apply_pushes()  # xfrc_applied: an input of mj_step2, not of mj_step1
+            if i or not forwarded:
+                step1(model, data)
             if before_step is not None:
                 before_step(self)
             step2(model, data)
@@ -168,9 +182,16 @@ class Simulation:
         depends only on the state, and a restored snapshot replays to the bit.
         """
         self.forward()
+        unchanged = True
         if self.controller is not None:
+            # a controller's tick may not change the state mj_step1 reads, but if it does,
+            # the first step recomputes it (two state reads and a compare: about 1 us)
+            before, after = self._tick_inputs
+            mujoco.mj_getState(self.model, self.data, before, _STEP1_INPUTS)
             self.controller.on_tick(self)
-        self.step(self.substeps)
+            mujoco.mj_getState(self.model, self.data, after, _STEP1_INPUTS)
+            unchanged = before.tobytes() == after.tobytes()
+        self._advance(self.substeps, forwarded=unchanged)
 
     def forward(self) -> None:
         """Recompute every derived quantity (kinematics, contacts, forces) of the state."""
@@ -218,10 +239,11 @@ class Simulation:
         threshold catches runaway speeds before they reach MuJoCo's 1e10 limit.
         """
         data = self.data
-        speed = np.abs(data.qvel, self._speed)
-        if ((not len(speed) or np.maximum.reduce(speed) <= MAX_SPEED)
-                and self._warning_counts[_BADQACC] == self._warnings_seen[_BADQACC]):
-            return  # the common case: finite and bounded (NaN fails the comparison)
+        # the common case: finite and bounded. |qvel| bounds every |qvel[i]|, and NaN or an
+        # overflow fails the comparison: then the full check below looks at each DOF
+        if (mujoco.mju_norm(self._qvel) <= MAX_SPEED
+                and self._warning_counts.item(_BADQACC) == self._warnings_seen[_BADQACC]):
+            return
         for kind, reason in _MUJOCO_CHECKS:
             warning = data.warning[kind]
             if warning.number > self._warnings_seen[int(kind)]:

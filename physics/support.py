@@ -84,14 +84,20 @@ class SupportGeometry:
         names = list(self.soles)
         self.left = next((n for n in names if n.lower().startswith("left")), None)
         self.right = next((n for n in names if n.lower().startswith("right")), None)
+        self._sole_points: dict[str, tuple] = {}  # foot: (toe_heel_ratio, body-frame point)
+        data = sim.data  # views of the COM and of each foot's pose: they follow the data
+        self._com = data.subtree_com[sim.index.root_id]
+        self._foot_frames = {name: (data.xpos[sole.body_id], data.xmat[sole.body_id].reshape(3, 3))
+                             for name, sole in self.soles.items()}
 
     def heading_matrix(self) -> np.ndarray:
         return heading_matrix(self.sim.data.xquat[self.sim.index.root_id])
 
     def _to_world(self, foot: str, points: np.ndarray) -> np.ndarray:
-        sole = self.soles[foot]
-        data = self.sim.data
-        return data.xpos[sole.body_id] + points @ data.xmat[sole.body_id].reshape(3, 3).T
+        position, rotation = self._foot_frames[foot]
+        if points.ndim == 1:
+            return position + rotation.dot(points)  # points @ rotation.T, the same BLAS call
+        return position + points @ rotation.T
 
     def foot_corners(self, foot: str) -> np.ndarray:
         """The bottom corners of a foot in world coordinates (n, 3)."""
@@ -99,13 +105,17 @@ class SupportGeometry:
 
     def sole_point(self, foot: str, toe_heel_ratio: float) -> np.ndarray:
         """The point on the sole's centre line, `toe_heel_ratio` of the way from heel to toe."""
-        sole = self.soles[foot]
-        return self._to_world(foot, sole.heel + toe_heel_ratio * (sole.toe - sole.heel))
+        # the body-frame point is kept while the ratio stays the same (it is read every tick)
+        ratio, local = self._sole_points.get(foot, (None, None))
+        if ratio != toe_heel_ratio or local is None:
+            sole = self.soles[foot]
+            local = sole.heel + toe_heel_ratio * (sole.toe - sole.heel)
+            self._sole_points[foot] = (toe_heel_ratio, local)
+        return self._to_world(foot, local)
 
     def com_target(self, stance: str, toe_heel_ratio: float, stance_swing_ratio: float):
         """World point whose floor projection the balance controller brings the COM to."""
-        sim = self.sim
-        com = sim.data.subtree_com[sim.index.root_id]
+        com = self._com
         if self.left is None or self.right is None or stance == "none":
             return com.copy()
         left = self.sole_point(self.left, toe_heel_ratio)

@@ -11,6 +11,7 @@ import math
 
 import mujoco
 import numpy as np
+import pytest
 
 from physics.control import Controller, ControlTargets, EffectorTarget, _clamp
 from physics.simulation import Simulation
@@ -21,7 +22,8 @@ def _bits(values) -> np.ndarray:
 
 
 def test_dot_is_the_blas_call_of_matmul() -> None:
-    """a.dot(x), np.dot(a, x, out) and x.dot(a) are a @ x and a.T @ x, to the bit."""
+    """a.dot(x), np.dot(a, x, out), a.dot(x, out) and x.dot(a) are a @ x and a.T @ x, and
+    a.dot(x) is x @ a.T (support.py's sole points), to the bit."""
     rng = np.random.default_rng(0)
     for rows in range(1, 10):
         for cols in (2, 3, 6):
@@ -31,6 +33,8 @@ def test_dot_is_the_blas_call_of_matmul() -> None:
                 y = rng.standard_normal(rows)
                 assert np.array_equal(_bits(a.dot(x)), _bits(a @ x))
                 assert np.array_equal(_bits(np.dot(a, x, np.zeros(rows))), _bits(a @ x))
+                assert np.array_equal(_bits(a.dot(x, np.zeros(rows))), _bits(a @ x))
+                assert np.array_equal(_bits(a.dot(x)), _bits(x @ a.T))
                 assert np.array_equal(_bits(y.dot(a)), _bits(a.T @ y))
 
 
@@ -72,12 +76,12 @@ def test_gravity_and_balance_torques_added_at_once_match_added_apart() -> None:
     controller = Controller(sim, targets)
     sim.controller = controller
     sim.run(0.3)
-    assert controller._gc_bal_merged
+    assert controller._added_at_once
     start = sim.snapshot()
     runs = []
     for merged in (True, False):
         sim.restore(start)
-        controller._gc_bal_merged = merged
+        controller._added_at_once = merged
         torques = []
         for _ in range(6):
             sim.tick()
@@ -87,3 +91,66 @@ def test_gravity_and_balance_torques_added_at_once_match_added_apart() -> None:
     assert np.abs(torques_at_once).max() > 1.0  # torques really were applied
     assert np.array_equal(_bits(torques_at_once), _bits(torques_apart))
     assert np.array_equal(_bits(qpos_at_once), _bits(qpos_apart))
+
+
+
+
+class _Nudging:
+    """Wraps a controller; its tick moves the root by `nudge` (0: leaves the state alone)."""
+
+    def __init__(self, controller: Controller, nudge: float) -> None:
+        self.controller, self.nudge = controller, nudge
+
+    def on_tick(self, sim: Simulation) -> None:
+        self.controller.on_tick(sim)
+        sim.data.qpos[0] += self.nudge
+
+    def before_step(self, sim: Simulation) -> None:
+        self.controller.before_step(sim)
+
+
+@pytest.mark.parametrize("nudge", [0.0, 1e-3], ids=["state-kept", "state-changed"])
+def test_tick_skipping_the_first_mj_step1_matches_stepping_in_full(nudge: float) -> None:
+    """After the tick's mj_forward the first step skips mj_step1: the trajectory is the one of
+    mj_step1 + controller + mj_step2 at every step, to the bit, and a tick that changes the
+    state makes the step run mj_step1 again."""
+    runs = []
+    for skipping in (True, False):
+        sim = Simulation.default()
+        sim.controller = _Nudging(Controller(sim, ControlTargets()), nudge)
+        for _ in range(15):
+            if skipping:
+                sim.tick()
+            else:
+                sim.forward()
+                sim.controller.on_tick(sim)
+                for _ in range(sim.substeps):
+                    mujoco.mj_step1(sim.model, sim.data)
+                    sim.controller.before_step(sim)
+                    mujoco.mj_step2(sim.model, sim.data)
+        runs.append(np.concatenate([sim.data.qpos, sim.data.qvel, sim.data.qfrc_applied]))
+    assert np.abs(runs[0][-sim.model.nv:]).max() > 1.0  # the controller really acted
+    assert np.array_equal(_bits(runs[0]), _bits(runs[1]))
+
+
+def test_the_gathered_cdof_views_start_16_byte_aligned_as_new_arrays_do() -> None:
+    """BLAS's a.dot(x) may give other bits for a matrix 8 bytes off a 16-byte boundary (it
+    does with OpenBLAS on x86-64); the views the step's products read are laid out on
+    16-byte boundaries, where a fresh array's (the gather they replace) starts, and give
+    the same bits as a fresh copy."""
+    sim = Simulation.default()
+    hand = sim.body_position("right_hand")
+    targets = ControlTargets(
+        gravity_compensation={"head", "left_upper_arm", "right_forearm"}, stance="left",
+        effectors={"reach": EffectorTarget("right_hand", tuple(hand + 0.05), base="torso")})
+    controller = Controller(sim, targets)
+    matrices = [controller._bal_lin_rows, controller._pelvis_axis_rows,
+                *[effector[3] for effector in controller._effectors]]  # motion axes
+    assert controller._bal_lin_rows.size % 2 == 1  # one stance leg: the next view is padded
+    rng = np.random.default_rng(2)
+    for matrix in matrices:
+        assert matrix.size and matrix.ctypes.data % 16 == 0
+        for _ in range(50):
+            x = rng.standard_normal(matrix.shape[1])
+            matrix[:] = rng.standard_normal(matrix.shape)
+            assert np.array_equal(_bits(matrix.dot(x)), _bits(matrix.copy().dot(x)))

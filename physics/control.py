@@ -145,23 +145,26 @@ class Controller:
         self._cdof_flat = data.cdof.reshape(-1)
         # the MjData arrays a step reads, as one flat array (see _data_floats)
         self._data_floats, (self._cdof_at, self._com_at, self._anchor_at, self._linvel_at,
-                            self._xpos_at, self._qvel_at) = _data_floats(
-            data.cdof, data.subtree_com, data.xanchor, data.subtree_linvel, data.xpos, data.qvel)
+                            self._xpos_at, self._qvel_at, self._qpos_at,
+                            self._xquat_at) = _data_floats(
+            data.cdof, data.subtree_com, data.xanchor, data.subtree_linvel, data.xpos, data.qvel,
+            data.qpos, data.xquat)
         self._xquat_flat = data.xquat.reshape(-1)
         self._xmat = data.xmat.reshape(-1, 3, 3)
         self._qpos0 = model.qpos0
 
-        # buffers
-        self._qtarget = model.qpos0.copy()
+        # buffers; the joint targets, then room for the character-frame children's world
+        # targets (see _char_layout): the second input of the step's mj_differentiatePos
+        nq, self._body_count = model.nq, model.nbody
+        self._targets = np.zeros(nq + 4 * model.nbody)
+        self._qtarget, self._char_target_area = self._targets[:nq], self._targets[nq:]
+        self._qtarget[:] = model.qpos0
         self._qtarget_root = self._qtarget[3:7]
-        self._err = np.zeros(nv)
-        self._tau = np.zeros(nv)
-        self._tau_root = self._tau[0:6]  # views made once: slicing per step costs more
-        self._tau_root_rotation = self._tau[3:6]
+        self._layout = None  # the character-frame layout the take's index is set for
+        self._difference_models: dict[int, mujoco.MjModel] = {}
+        # (err, tau and their neighbours live in buffers _update_structure lays out)
         self._missing = np.zeros(3)  # the root torque the stance hips supply
         self._scratch = np.zeros(nv)
-        self._pd_terms = np.zeros((2, nv))
-        self._kp_err, self._kd_qvel = self._pd_terms
         self._abs_tau_sum = np.zeros(nv)
         self._steps_this_tick = 0
         self.last_tracking_torque = 0.0
@@ -178,7 +181,6 @@ class Controller:
         self._root_source = None  # the root_orientation tuple _root_orientation comes from
         self._char_frame: list = []
         self._char_layouts: dict[tuple[str, ...], tuple] = {}
-        self._ball_models: dict[int, mujoco.MjModel] = {}
         self._effectors: list = []
         self._double_contact = False
         self._structure_key = None
@@ -268,9 +270,6 @@ class Controller:
             self._kd[0:6] = 0.0
             self._kp[3:6] = self.root_kp
             self._kd[3:6] = self.root_kd
-        # [kp; -kd]: times [err; qvel], one multiply and one add give kp err - kd qvel to the
-        # bit (a - b is a + (-b), and (-kd) qvel is -(kd qvel))
-        self._pd_gains = np.stack((self._kp, -self._kd))
 
         gc_dofs = _cat([index.joint(b).dofs for b in sorted(t.gravity_compensation)])
         self._gc_count = len(gc_dofs)
@@ -282,9 +281,6 @@ class Controller:
         self._gc_axes = _flat_by_column(gc_dofs, 6, 2).reshape(2, -1)
         self._gc_com = _swap_rows(_flat_by_column(self._dof_body_id[gc_dofs], 3, 2))
         self._gc_anchor = _swap_rows(_flat_by_column(self._dof_jnt[gc_dofs], 3, 2))
-        self._gc_lever = np.zeros((2, len(gc_dofs)))
-        self._gc_terms = np.zeros((2, len(gc_dofs)))
-        self._gc_terms_x, self._gc_terms_y = self._gc_terms  # ax * ry and ay * rx
 
         # the COM force acts through the stance ankles (first, two DOFs each) and knees: the
         # hips' share is what the root rule sets, and with both feet down a hip-roll term
@@ -359,10 +355,27 @@ class Controller:
                  *[self._cdof_at + _flat(dofs, 6, 6).reshape(-1, 6) for dofs in effector_dofs],
                  *[self._qvel_at + dofs for dofs in effector_dofs],
                  self._cdof_at + self._pelvis_axes, _cat(floats)]
-        # the buffer starts with the PD's inputs as one (2, nv) array: err, which
-        # mj_differentiatePos writes, and qvel, the take's first entries
-        nv = self.model.nv
-        starts, index_parts, end = [], [self._qvel_at + np.arange(nv)], 2 * nv
+        # The PD and gravity compensation share their elementwise calls. The buffer starts
+        # with their inputs as one (2, nv + r + n_gc) array X = [err, rot, gc ax; qvel, pad,
+        # gc ay] (err and the character-frame rotations `rot`, r = 3 nbody entries kept for
+        # them, from mj_differentiatePos, the rest from the take), times Y = [kp, 0, ry; kd, 0,
+        # rx] (the gains, and the gc levers that one subtract writes) gives Z = [kp err, 0,
+        # ax ry; kd qvel, 0, ay rx]; one subtract Z[0] - Z[1] gives [tau, unused, gc moment]
+        # (kp err - kd qvel is kp err + (-kd) qvel to the bit: a - b is a + (-b), and (-kd)
+        # qvel is -(kd qvel)); one multiply of [gc moment, balance push] by [weight, -share]
+        # gives both parts' torques, into their slices of `_added`
+        nv, nq = self.model.nv, self.model.nq
+        gc_count, bal_count = len(gc_dofs), len(bal)
+        rot = 3 * self._body_count
+        width = nv + rot + gc_count
+        # the first input of mj_differentiatePos, gathered by the take as the buffer's last
+        # read: qpos, then the character-frame children's orientations (see _char_layout)
+        # (the orientations' indices are set per layout; until then the first entry's)
+        reads = [*reads[1:], np.concatenate((self._qpos_at + np.arange(nq),
+                                             np.zeros(4 * self._body_count, dtype=int)))]
+        starts, end = [], 2 * width
+        index_parts = [self._cdof_at + self._gc_axes[0], self._qvel_at + np.arange(nv),
+                       np.zeros(rot, dtype=int), self._cdof_at + self._gc_axes[1]]
         for read in reads:
             start = end + end % 2  # an even offset in a 16-byte aligned buffer
             starts.append(start)
@@ -371,14 +384,35 @@ class Controller:
             index_parts.append(read.reshape(-1))
             end = start + read.size
         self._read_index = _cat(index_parts)
+        # where the take reads the children's orientations, set for each layout
+        self._quat_index = self._read_index[-4 * self._body_count:]
+        self._layout = None
         buffer = _aligned_zeros(end)
-        self._err, self._pd_inputs = buffer[:nv], buffer[:2 * nv].reshape(2, nv)
+        self._buffer = buffer
+        self._err, self._pd_inputs = buffer[:nv], buffer[:2 * width].reshape(2, width)
+        self._rotation_area = buffer[nv:nv + rot]
         self._char_layouts.clear()  # their error views are into the old buffer
-        self._reads = buffer[nv:]  # what the take writes
-        views = [buffer[start:start + read.size].reshape(read.shape)
-                 for start, read in zip(starts, reads, strict=True)]
-        self._gc_axis_rows, self._gc_com_rows, self._gc_anchor_rows = views[:3]
+        self._reads = buffer[nv + rot:]  # what the take writes
+        views = [None] + [buffer[start:start + read.size].reshape(read.shape)
+                          for start, read in zip(starts, reads, strict=True)]
+        self._gc_com_rows, self._gc_anchor_rows = views[1:3]
         self._bal_lin_rows = views[3]
+        self._positions = views[-1]  # qpos, then the children's orientations
+        views = views[:-1]
+        self._pd_gains = np.zeros((2, width))
+        self._pd_gains[0, :nv], self._pd_gains[1, :nv] = self._kp, self._kd
+        self._gc_lever = self._pd_gains[:, nv + rot:]  # Y's gc columns: ry; rx
+        self._pd_terms = np.zeros((2, width))
+        self._kp_err, self._kd_qvel = self._pd_terms
+        # [tau, unused, gc moment, balance push]; tau starts 16-byte aligned, as a new array
+        # does (its slice is a BLAS operand: the root servo's torque)
+        sums = _aligned_zeros(width + bal_count)
+        self._tau, self._pd_sums = sums[:nv], sums[:width]
+        self._tau_root = self._tau[0:6]  # views made once: slicing per step costs more
+        self._tau_root_rotation = self._tau[3:6]
+        self._part_sums, self._bal_push = sums[nv + rot:], sums[width:]
+        self._part_gains = np.concatenate((self._gc_weight, self._bal_neg_shares))
+        self._part_torques = self._added[:gc_count + bal_count]
         self._pelvis_axis_rows, self._read_floats = views[-2], views[-1]
         self._hip_axis_rows = views[-2][self._hip_rows]  # the hips are the last children
         first_point = 6 if len(bal) else 3  # where the effectors' origins start in the floats
@@ -448,7 +482,15 @@ class Controller:
         layout = self._char_layouts.get(tuple(char_bodies))
         if layout is None:
             layout = self._char_layout(char_bodies)
-        self._char_model, self._char_quats, self._char_rotations, joints, targets = layout
+        model, errors, positions, wanted_positions, quat_index, joints, targets = layout
+        if layout is not self._layout:
+            # the take gathers these children's orientations, and no more of the room kept
+            count = 0 if quat_index is None else len(quat_index)
+            self._quat_index[:count] = quat_index if count else []
+            end = len(self._read_index) - len(self._quat_index) + count
+            self._take = (self._read_index[:end], self._reads[:end])
+            self._layout = layout
+        self._difference = (model, errors, positions, wanted_positions)
         targets, char_frame = list(targets), []
         for body, slots, joint_err, rotation, axis_rows, at in joints:
             value = wanted.get(body)
@@ -466,26 +508,31 @@ class Controller:
             # the joint's DOF axes (the identity for a ball joint)
             local_axes = self._cdof_flat[axis_rows].dot(self._xmat[slots.body_id])
             char_frame.append((joint_err, local_axes, rotation))
-        self._char_targets = np.array(targets)
+        if targets:
+            self._char_target_area[:len(targets)] = targets
         self._char_frame = char_frame
 
     def _char_layout(self, bodies: list[str]) -> tuple:
         """What stays the same while the same joints are tracked in the character frame.
 
-        Every child's rotation error, mju_subQuat(world target, child quat), comes from one
-        mj_differentiatePos call on a model of as many ball joints (whose difference is exactly
-        that mju_subQuat): one MuJoCo call per step instead of one per joint. The call reads
-        the orientations of the whole range of bodies from the first to the last of these
-        (a view of xquat, where a gather would cost a call per step); the bodies in between
-        get the identity as their target, and their errors are not used.
+        Every child's rotation error, mju_subQuat(world target, child quat), comes from the
+        step's one mj_differentiatePos call, the joint errors' own: on a model of the
+        character's joints followed by as many ball joints (whose difference is exactly that
+        mju_subQuat), between qpos followed by the children's orientations (both gathered by
+        the take) and the joint targets followed by the children's world targets. Each joint's
+        difference reads only its own entries, so the first nv errors are those of the
+        character's model. The ball joints stand for the whole range of bodies from the first
+        to the last of these; the bodies in between get the identity as their target, and
+        their errors are not used.
         """
+        nq, nv = self.model.nq, self.model.nv
         if not bodies:
-            return None, None, np.zeros(0), [], []
+            return (self.model, self._err, self._positions[:nq], self._qtarget, None, [], [])
         ids = [self.index.joint(body).body_id for body in bodies]
         first = min(ids)
         span = max(ids) - first + 1
         joints = []
-        rotations = np.zeros(3 * span)
+        rotations = self._rotation_area[:3 * span]
         for body, body_id in zip(bodies, ids, strict=True):
             slots = self.index.joint(body)
             start, stop = int(slots.dofs[0]), int(slots.dofs[-1]) + 1
@@ -495,20 +542,19 @@ class Controller:
             joints.append((body, slots, self._err[start:stop], rotations[3 * k:3 * k + 3],
                            _flat(slots.dofs, 6, 3).reshape(-1, 3),  # the DOFs' rotation axes
                            4 * k))  # where its target goes
-        layout = (self._ball_model(span), self._xquat_flat[4 * first:4 * (first + span)],
-                  rotations, joints, [1.0, 0.0, 0.0, 0.0] * span)
+        layout = (self._difference_model(span), self._buffer[:nv + 3 * span],
+                  self._positions[:nq + 4 * span], self._targets[:nq + 4 * span],
+                  self._xquat_at + 4 * first + np.arange(4 * span), joints,
+                  [1.0, 0.0, 0.0, 0.0] * span)
         self._char_layouts[tuple(bodies)] = layout
         return layout
 
-    def _ball_model(self, count: int) -> mujoco.MjModel:
-        """A model of `count` free-standing ball joints, for mj_differentiatePos only."""
-        model = self._ball_models.get(count)
+    def _difference_model(self, count: int) -> mujoco.MjModel:
+        """The character's joints, then `count` ball joints: for mj_differentiatePos only."""
+        model = self._difference_models.get(count)
         if model is None:
-            body = ('<body><joint type="ball"/>'
-                    '<inertial pos="0 0 0" mass="1" diaginertia="1 1 1"/></body>')
-            model = mujoco.MjModel.from_xml_string(
-                f"<mujoco><worldbody>{body * count}</worldbody></mujoco>")
-            self._ball_models[count] = model
+            model = _difference_model(self.model, count)
+            self._difference_models[count] = model
         return model
 
     def _child_in_heading(self, body: str, slots, value) -> np.ndarray:
@@ -606,26 +652,49 @@ class Controller:
         arithmetic on these few dozen numbers (bench/physics_speed.py). So it makes as few
         calls as it can: buffers, views and index arrays are made when the structure or the
         tick changes; one `take` copies every MjData entry the step reads into views shaped
-        for their products; ufuncs take a positional `out`; `a.dot(b)`, `x.dot(A)` and
-        `a.dot(b, out)` replace `a @ b` and `A.T @ x` (the same BLAS call at a fraction of the
-        overhead); the parts' torques are added by one `np.add.at`; small vectors are Python
-        floats. Each number is still computed by the same IEEE operations in the same order,
-        so the torques, and every trajectory, are the same to the bit as those of the plain
-        array code (tests/test_control_hot_path.py checks each shortcut).
+        for their products; the PD and gravity compensation share their elementwise calls,
+        and gravity compensation and balance their last multiply (see _update_structure);
+        ufuncs take a positional `out`; `a.dot(b)`, `x.dot(A)` and `a.dot(b, out)` replace
+        `a @ b` and `A.T @ x` (the same BLAS call at a fraction of the overhead); the parts'
+        torques are added by one `np.add.at`; small vectors are Python floats; the balance
+        and effector terms are written out here, not in methods (a call with a dozen
+        arguments costs more than its arithmetic). Each number is still computed by the same
+        IEEE operations in the same order, so the torques, and every trajectory, are the same
+        to the bit as those of the plain array code (tests/test_control_hot_path.py checks
+        each shortcut).
         """
-        err, tau, scratch = self._err, self._tau, self._scratch
-        if self._bal_count:
+        tau, scratch = self._tau, self._scratch
+        bal_count = self._bal_count
+        if bal_count:
             mujoco.mj_subtreeVel(self.model, self._data)  # the COM velocity the take reads
-        # qvel and every MjData entry read below, into their views (all indices are valid)
-        self._data_floats.take(self._read_index, None, self._reads, "wrap")
-        mujoco.mj_differentiatePos(self.model, err, 1.0, self._qpos, self._qtarget)
+        # qpos, qvel and every MjData entry read below, into their views (all indices valid)
+        take_index, take_out = self._take
+        self._data_floats.take(take_index, None, take_out, "wrap")
+        # the joint errors and the character-frame children's rotation errors, in one call
+        model, errors, positions, wanted_positions = self._difference
+        mujoco.mj_differentiatePos(model, errors, 1.0, positions, wanted_positions)
         if self._char_frame:
-            mujoco.mj_differentiatePos(self._char_model, self._char_rotations, 1.0,
-                                       self._char_quats, self._char_targets)
             for joint_err, local_axes, rotation in self._char_frame:
                 local_axes.dot(rotation, joint_err)
+        floats = self._read_floats.tolist()  # COM, [COM velocity], [effector origins]
+        if bal_count:
+            # the virtual COM force, realised as stance-leg torques: J^T of the foot-based COM
+            # Jacobian; cdof's linear part is axis x (COM - anchor), the Jacobian's column
+            cx, cy, _, vx, vy = floats[:5]  # the COM and its velocity
+            kp, kd, tx, ty, dvx, dvy, ix, iy, max_accel = self._balance_constants
+            ax = kp * (tx - cx) + kd * (dvx - vx) + ix
+            ay = kp * (ty - cy) + kd * (dvy - vy) + iy
+            norm = math.hypot(ax, ay)
+            scale = self.total_mass * (1.0 if norm <= max_accel else max_accel / norm)
+            force = self.balance_force
+            force[0], force[1] = scale * ax, scale * ay
+            self._bal_lin_rows.dot(force, self._bal_push)  # J^T F, times -share below
+        if self._gc_count:
+            # the levers (the descendants' COM minus the joint anchor): Y's gc columns
+            np.subtract(self._gc_com_rows, self._gc_anchor_rows, self._gc_lever)
+        # [kp err, ax ry; kd qvel, ay rx], then [tau, gc moment] = row 0 - row 1
         np.multiply(self._pd_inputs, self._pd_gains, self._pd_terms)
-        np.add(self._kp_err, self._kd_qvel, tau)  # kp err + (-kd qvel)
+        np.subtract(self._kp_err, self._kd_qvel, self._pd_sums)
         free_root = self._free_root
         if free_root:
             # the root's "PD" is the virtual torso servo of 3.4.2, never applied as a force
@@ -637,24 +706,70 @@ class Controller:
         # each part below writes its torques into its slice of `_added`; added at once at the
         # end, or (when a part touches a pelvis child) right away, in the same order
         cdof = self._cdof_flat
-        floats = self._read_floats.tolist()  # COM, [COM velocity], [effector origins]
         at_once = self._added_at_once
-        if self._gc_count:
-            # z of (axis x lever) times the weight hanging below the joint
-            lever = np.subtract(self._gc_com_rows, self._gc_anchor_rows, self._gc_lever)
-            np.multiply(self._gc_axis_rows, lever, self._gc_terms)
-            gc_torque = np.subtract(self._gc_terms_x, self._gc_terms_y, self._gc_torque)
-            np.multiply(self._gc_weight, gc_torque, gc_torque)
+        if self._gc_count or bal_count:
+            # gravity compensation: z of (axis x lever) times the weight hanging below the
+            # joint; balance: the push on each DOF, minus its share of J^T F
+            np.multiply(self._part_sums, self._part_gains, self._part_torques)
+        if self._gc_count and not at_once:
+            tau[self._gc_dofs] += self._gc_torque
+        if bal_count:
+            bal = self._bal_torque
+            if self._ankle_count:
+                # a foot bears only the ankle torque that keeps its centre of pressure inside
+                # it; with both feet down the roll excess goes to the hip (the
+                # parallelogram's force)
+                double = self._double_contact
+                push = bal.tolist()
+                for leg, (weight, low, high, roll_low, roll_high) in enumerate(
+                        self._ankle_bounds):
+                    # _clamp, inlined (a call per ankle DOF costs more than the comparisons),
+                    # of the pitch torque and the weight's moment, then of the roll torque
+                    pitch = 2 * leg
+                    value = push[pitch] + weight
+                    kept = low if value <= low else value
+                    bal[pitch] = high if kept >= high else kept
+                    value = push[pitch + 1] + 0.0  # the roll axis bears no weight moment
+                    kept = roll_low if value <= roll_low else value
+                    kept = roll_high if kept >= roll_high else kept
+                    bal[pitch + 1] = kept
+                    if double:
+                        roll_excess = value - kept
+                        if roll_excess != 0.0:
+                            roll_dof, hip_dofs, hip_axes = self._roll_transfer[leg]
+                            axis = cdof[6 * roll_dof:6 * roll_dof + 3]
+                            tau[hip_dofs] -= roll_excess * cdof[hip_axes].dot(axis)
             if not at_once:
-                tau[self._gc_dofs] += gc_torque
-        if self._bal_count:
-            self._add_balance(tau, cdof, floats)
+                tau[self._bal_dofs] += bal
+        for (at, offset, dofs, motion, velocity, torque, target, kp, kd,
+             max_force) in self._effectors:
+            # J^T of a virtual spring-damper at a body point, from MuJoCo's motion axes: a
+            # DOF's Jacobian column at point p is lin + rot x (p - c), with (rot, lin) its
+            # cdof and c the COM that cdof refers to; so J^T F is cdof . [(p - c) x F, F]
+            if offset is None:
+                px, py, pz = floats[at:at + 3]  # the body's origin
+            else:
+                origin, rotation, local = offset
+                px, py, pz = (origin + rotation.dot(local)).tolist()
+            cx, cy, cz = floats[:3]  # the COM
+            dx, dy, dz = px - cx, py - cy, pz - cz
+            # the BLAS call of motion.T @ qvel[dofs]
+            wx, wy, wz, vx, vy, vz = velocity.dot(motion).tolist()
+            vx += wy * dz - wz * dy  # the point's velocity from the chain's own motion
+            vy += wz * dx - wx * dz
+            vz += wx * dy - wy * dx
+            tx, ty, tz = target
+            fx = kp * (tx - px) - kd * vx
+            fy = kp * (ty - py) - kd * vy
+            fz = kp * (tz - pz) - kd * vz
+            norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+            if norm > max_force:
+                scale = max_force / norm
+                fx, fy, fz = fx * scale, fy * scale, fz * scale
+            motion.dot(np.array((dy * fz - dz * fy, dz * fx - dx * fz, dx * fy - dy * fx,
+                                 fx, fy, fz)), torque)
             if not at_once:
-                tau[self._bal_dofs] += self._bal_torque
-        for effector in self._effectors:
-            self._add_effector(floats, *effector)
-            if not at_once:
-                tau[effector[2]] += effector[5]  # its DOFs, its torques
+                tau[dofs] += torque
         if free_root and self._hip_count:
             # pelvis torque = -(sum of its children's joint torques): the stance hips supply
             # what the root servo wants beyond the other children, split by foot load; each
@@ -679,77 +794,6 @@ class Controller:
             np.add.at(tau, self._added_dofs, self._added)
         np.minimum(tau, self._limit, tau)
         np.maximum(tau, self._neg_limit, self._qfrc_applied)
-
-    def _add_balance(self, tau, cdof, floats) -> None:
-        """The virtual COM force as stance-leg torques: J^T of the foot-based COM Jacobian.
-
-        The torques go to `_bal_torque`; before_step adds them.
-        """
-        cx, cy, _, vx, vy = floats[:5]  # the COM and its velocity
-        kp, kd, tx, ty, dvx, dvy, ix, iy, max_accel = self._balance_constants
-        ax = kp * (tx - cx) + kd * (dvx - vx) + ix
-        ay = kp * (ty - cy) + kd * (dvy - vy) + iy
-        norm = math.hypot(ax, ay)
-        scale = self.total_mass * (1.0 if norm <= max_accel else max_accel / norm)
-        force = self.balance_force
-        force[0], force[1] = scale * ax, scale * ay
-        # cdof's linear part is axis x (COM - anchor): the foot-based COM Jacobian's column;
-        # the push on each DOF is minus its share of J^T F, written straight into the buffer
-        # before_step adds (an array of the share: a Python scalar operand costs twice as much)
-        bal = self._bal_torque
-        np.multiply(self._bal_lin_rows.dot(force), self._bal_neg_shares, bal)
-        if self._ankle_count:
-            # a foot bears only the ankle torque that keeps its centre of pressure inside it;
-            # with both feet down the roll excess goes to the hip (the parallelogram's force)
-            double = self._double_contact
-            push = bal.tolist()
-            for leg, (weight, low, high, roll_low, roll_high) in enumerate(self._ankle_bounds):
-                # _clamp, inlined (a call per ankle DOF costs more than the comparisons), of
-                # the pitch torque and the weight's moment, then of the roll torque
-                pitch = 2 * leg
-                value = push[pitch] + weight
-                kept = low if value <= low else value
-                bal[pitch] = high if kept >= high else kept
-                value = push[pitch + 1] + 0.0  # the roll axis bears no weight moment
-                kept = roll_low if value <= roll_low else value
-                kept = roll_high if kept >= roll_high else kept
-                bal[pitch + 1] = kept
-                if double:
-                    roll_excess = value - kept
-                    if roll_excess != 0.0:
-                        roll_dof, hip_dofs, hip_axes = self._roll_transfer[leg]
-                        axis = cdof[6 * roll_dof:6 * roll_dof + 3]
-                        tau[hip_dofs] -= roll_excess * cdof[hip_axes].dot(axis)
-
-    def _add_effector(self, floats, at, offset, dofs, motion, velocity, torque, target, kp,
-                      kd, max_force) -> None:
-        """J^T of a virtual spring-damper at a body point, from MuJoCo's motion axes.
-
-        A DOF's Jacobian column at point p is lin + rot x (p - c), with (rot, lin) its cdof
-        and c the COM that cdof refers to; so J^T F is cdof . [(p - c) x F, F].
-        """
-        if offset is None:
-            px, py, pz = floats[at:at + 3]  # the body's origin
-        else:
-            origin, rotation, local = offset
-            px, py, pz = (origin + rotation.dot(local)).tolist()
-        cx, cy, cz = floats[:3]  # the COM
-        dx, dy, dz = px - cx, py - cy, pz - cz
-        # the BLAS call of motion.T @ qvel[dofs]
-        wx, wy, wz, vx, vy, vz = velocity.dot(motion).tolist()
-        vx += wy * dz - wz * dy  # the point's velocity from the chain's own motion
-        vy += wz * dx - wx * dz
-        vz += wx * dy - wy * dx
-        tx, ty, tz = target
-        fx = kp * (tx - px) - kd * vx
-        fy = kp * (ty - py) - kd * vy
-        fz = kp * (tz - pz) - kd * vz
-        norm = math.sqrt(fx * fx + fy * fy + fz * fz)
-        if norm > max_force:
-            scale = max_force / norm
-            fx, fy, fz = fx * scale, fy * scale, fz * scale
-        wrench = np.array((dy * fz - dz * fy, dz * fx - dx * fz, dx * fy - dy * fx, fx, fy, fz))
-        motion.dot(wrench, torque)
 
     # -- state and read-outs ------------------------------------------------------------------
     def get_state(self) -> dict:
@@ -804,6 +848,30 @@ def _data_floats(*arrays: np.ndarray) -> tuple[np.ndarray, list[int]]:
         raise ControlError("MjData arrays are not 8-byte aligned to each other")
     span = (ctypes.c_double * ((end - base) // 8)).from_address(base)
     return np.ctypeslib.as_array(span), [(address - base) // 8 for address in addresses]
+
+
+_JOINT_XML = {
+    int(mujoco.mjtJoint.mjJNT_FREE): "<freejoint/>",
+    int(mujoco.mjtJoint.mjJNT_BALL): '<joint type="ball"/>',
+    int(mujoco.mjtJoint.mjJNT_SLIDE): '<joint type="slide"/>',
+    int(mujoco.mjtJoint.mjJNT_HINGE): '<joint type="hinge"/>',
+}
+
+
+def _difference_model(model: mujoco.MjModel, balls: int) -> mujoco.MjModel:
+    """A model with `model`'s joints (types and qpos/DOF addresses), then `balls` ball
+    joints, each in its own body: mj_differentiatePos reads only those."""
+    inertial = '<inertial pos="0 0 0" mass="1" diaginertia="1 1 1"/>'
+    kinds = [int(kind) for kind in model.jnt_type] + [int(mujoco.mjtJoint.mjJNT_BALL)] * balls
+    bodies = "".join(f"<body>{_JOINT_XML[kind]}{inertial}</body>" for kind in kinds)
+    result = mujoco.MjModel.from_xml_string(f"<mujoco><worldbody>{bodies}</worldbody></mujoco>")
+    n = model.njnt
+    if (result.nq != model.nq + 4 * balls or result.nv != model.nv + 3 * balls
+            or not np.array_equal(result.jnt_type[:n], model.jnt_type)
+            or not np.array_equal(result.jnt_qposadr[:n], model.jnt_qposadr)
+            or not np.array_equal(result.jnt_dofadr[:n], model.jnt_dofadr)):
+        raise ControlError("the joint-difference model does not match the character's joints")
+    return result
 
 
 def _aligned_zeros(n: int) -> np.ndarray:

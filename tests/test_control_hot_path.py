@@ -50,18 +50,40 @@ def test_clamp_is_numpy_minimum_of_maximum() -> None:
 
 
 def test_ball_joint_difference_is_mju_subquat() -> None:
-    """The character-frame errors of all joints come from one mj_differentiatePos call."""
+    """The joint errors and the character-frame errors of all joints come from one
+    mj_differentiatePos call: on the character's joints it gives the character model's own
+    differences, on the appended ball joints mju_subQuat, to the bit."""
     sim = Simulation.default()
-    model = Controller(sim, ControlTargets())._ball_model(3)
+    model = sim.model
+    together_model = Controller(sim, ControlTargets())._difference_model(3)
+    nq, nv = model.nq, model.nv
     rng = np.random.default_rng(1)
-    together, alone = np.zeros(9), np.zeros(3)
+    together, alone, joints = np.zeros(nv + 9), np.zeros(3), np.zeros(nv)
     for _ in range(200):
-        current = rng.standard_normal(12)
-        target = rng.standard_normal(12)
-        mujoco.mj_differentiatePos(model, together, 1.0, current, target)
+        current = rng.standard_normal(nq + 12)
+        target = rng.standard_normal(nq + 12)
+        mujoco.mj_differentiatePos(together_model, together, 1.0, current, target)
+        mujoco.mj_differentiatePos(model, joints, 1.0, current[:nq], target[:nq])
+        assert np.array_equal(_bits(together[:nv]), _bits(joints))
         for k in range(3):
-            mujoco.mju_subQuat(alone, target[4 * k:4 * k + 4], current[4 * k:4 * k + 4])
-            assert np.array_equal(_bits(together[3 * k:3 * k + 3]), _bits(alone))
+            at = nq + 4 * k
+            mujoco.mju_subQuat(alone, target[at:at + 4], current[at:at + 4])
+            assert np.array_equal(_bits(together[nv + 3 * k:nv + 3 * k + 3]), _bits(alone))
+
+
+def test_dot_into_a_buffer_8_bytes_off_is_a_fresh_dot() -> None:
+    """The balance's J^T F is written by a.dot(x, out) into a slice of a buffer, which may
+    start 8 bytes off a 16-byte boundary: the bits are those of a fresh a.dot(x)."""
+    rng = np.random.default_rng(3)
+    buffer = np.zeros(64)
+    for rows in range(1, 13):
+        for offset in (0, 1, 2, 3):
+            out = buffer[offset:offset + rows]
+            for _ in range(30):
+                a = rng.standard_normal((rows, 3))
+                x = rng.standard_normal(3)
+                a.dot(x, out)
+                assert np.array_equal(_bits(out), _bits(a.dot(x)))
 
 
 def test_gravity_and_balance_torques_added_at_once_match_added_apart() -> None:

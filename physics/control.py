@@ -132,6 +132,7 @@ class Controller:
         self._parent_id = {b.name: index.body_id(b.parent) for b in character.bodies[1:]}
         self._bodies = {b.name: b for b in character.bodies}
         self._rest_in_heading: dict[str, list] = {}  # child_in_heading of no target, floats
+        self._child_constants: dict[str, tuple] = {}  # body: rest quat, axes (floats)
         self._limit = np.where(index.actuated, index.dof_torque_limit, 0.0)
         self._neg_limit = -self._limit
 
@@ -139,6 +140,7 @@ class Controller:
         self._data = data
         self._qpos, self._qvel = data.qpos, data.qvel
         self._xquat, self._xpos = data.xquat, data.xpos
+        self._root_quat = data.xquat[index.root_id]
         self._root_rot = data.xmat[index.root_id].reshape(3, 3)
         self._com = data.subtree_com[index.root_id]
         self._qfrc_applied = data.qfrc_applied
@@ -179,6 +181,10 @@ class Controller:
         self._refresh_balance_constants()
         self._root_orientation = np.array([1.0, 0.0, 0.0, 0.0])
         self._root_source = None  # the root_orientation tuple _root_orientation comes from
+        self._joint_targets: dict[str, _JointTarget] = {}  # body: its last target, if frozen
+        self._written: dict[str, _JointTarget] = {}  # the targets qtarget holds
+        self._frames_key = None  # the frames the character-frame joints come from
+        self._char_bodies: tuple[str, ...] = ()
         self._char_frame: list = []
         self._char_layouts: dict[tuple[str, ...], tuple] = {}
         self._effectors: list = []
@@ -219,14 +225,16 @@ class Controller:
             self.last_tracking_torque = float(self._abs_tau_sum.sum()) / self._steps_this_tick
         self._abs_tau_sum.fill(0.0)
         self._steps_this_tick = 0
-        key = (  # copies (the channels may be changed in place), compared without sorting
+        key = (  # compared without sorting with the copies kept (set == frozenset)
             t.stance, t.balance, t.root_control, t.stiffness, t.stance_ankle_stiffness,
-            dict(t.joint_stiffness), frozenset(t.gravity_compensation),
+            t.joint_stiffness, t.gravity_compensation,
             [(e.body, e.base) for e in t.effectors.values()],
         )
         if key != self._structure_key:
             self._update_structure(t)
-            self._structure_key = key
+            # copies: the channels may be changed in place
+            self._structure_key = (*key[:5], dict(t.joint_stiffness),
+                                   frozenset(t.gravity_compensation), key[7])
         self._update_pose(t)
         self._update_support(sim, t)
         # each effector's step constants: the point's offset from the body origin (None at
@@ -424,31 +432,72 @@ class Controller:
 
     def _update_pose(self, t: ControlTargets) -> None:
         """Joint targets into qtarget; character-frame joints become world targets."""
+        # each joint's target array comes from the last tick's while its value and offset are
+        # the same immutable numbers (most of a network's joints, tick to tick), and only the
+        # joints whose target changed are written into qtarget (the rest hold theirs)
         index = self.index
-        qtarget = self._qtarget
-        qtarget[:] = self._qpos0
         offsets = t.offsets
-        wanted: dict[str, np.ndarray] = {}
+        cache = self._joint_targets
+        wanted: dict[str, _JointTarget] = {}
         for body, value in t.pose.items():
-            slots = index.joint(body)
-            if slots.type == "ball":
-                wanted[body] = _ball_target(body, value, offsets.get(body))
-            else:
-                wanted[body] = _angles(body, slots, value, offsets.get(body))
-        for body, value in offsets.items():
-            if body not in wanted:
+            offset = offsets.get(body)
+            entry = cache.get(body)
+            if (entry is None or not _same_numbers(entry.value, value)
+                    or not _same_numbers(entry.offset, offset)):
                 slots = index.joint(body)
                 if slots.type == "ball":
-                    wanted[body] = _ball_target(body, _IDENTITY, value)
+                    target = _ball_target(body, value, offset)
                 else:
-                    wanted[body] = _angles(body, slots, value, None)
-        for body, value in wanted.items():
-            qtarget[index.joint(body).qpos] = value
+                    target = _angles(body, slots, value, offset)
+                entry = _JointTarget(value, offset, target, slots.qpos)
+                if _frozen(value) and _frozen(offset):
+                    cache[body] = entry
+                else:
+                    cache.pop(body, None)
+            wanted[body] = entry
+        for body, value in offsets.items():
+            if body not in wanted:
+                entry = cache.get(body)
+                if (entry is None or entry.value is not _OFFSET_ONLY
+                        or not _same_numbers(entry.offset, value)):
+                    slots = index.joint(body)
+                    if slots.type == "ball":
+                        target = _ball_target(body, _IDENTITY, value)
+                    else:
+                        target = _angles(body, slots, value, None)
+                    entry = _JointTarget(_OFFSET_ONLY, value, target, slots.qpos)
+                    if _frozen(value):
+                        cache[body] = entry
+                    else:
+                        cache.pop(body, None)
+                wanted[body] = entry
+        written = self._written
+        if wanted != written:  # (entries compare by identity)
+            qtarget = self._qtarget
+            for body, entry in written.items():
+                if body not in wanted:
+                    qtarget[entry.qpos] = self._qpos0[entry.qpos]
+            for body, entry in wanted.items():
+                if written.get(body) is not entry:
+                    qtarget[entry.qpos] = entry.target
+            self._written = wanted
 
-        frames = dict(t.frames)
-        if t.feet_in_character_frame and self._free_root:
-            for leg in self._legs.values():
-                frames.setdefault(leg.foot, "character")
+        # the joints tracked in the character frame, kept while the frames are the same
+        frames_key = (tuple(t.frames.items()), t.feet_in_character_frame)
+        if frames_key != self._frames_key:
+            frames = dict(t.frames)
+            if t.feet_in_character_frame and self._free_root:
+                for leg in self._legs.values():
+                    frames.setdefault(leg.foot, "character")
+            char_bodies = []
+            for body, frame in frames.items():
+                if frame not in FRAMES:
+                    raise ControlError(
+                        f"joint '{body}': frame must be one of {FRAMES}, got '{frame}'")
+                if frame == "character":
+                    char_bodies.append(body)
+            self._char_bodies = tuple(char_bodies)
+            self._frames_key = frames_key
         # normalised again only when it changes: the same tuple (immutable) as the last tick's
         source = t.root_orientation
         if not (type(source) is tuple and source is self._root_source):
@@ -462,7 +511,7 @@ class Controller:
         # the heading frame of this tick, shared with _update_support's desired velocity:
         # frames.yaw_matrix and yaw_quat, written with as few numpy calls as they can be (at
         # the tick, after the physics steps, each call costs microseconds)
-        yaw = heading_yaw(*self._xquat[self._root_id].tolist())
+        yaw = heading_yaw(*self._root_quat.tolist())
         c, s = math.cos(yaw), math.sin(yaw)
         self._heading_flat[:] = (c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
         if self._free_root:
@@ -473,15 +522,9 @@ class Controller:
         else:
             heading_floats = (1.0, 0.0, 0.0, 0.0)
             self._heading_forward_floats = (1.0, 0.0, 0.0)
-        char_bodies = []
-        for body, frame in frames.items():
-            if frame not in FRAMES:
-                raise ControlError(f"joint '{body}': frame must be one of {FRAMES}, got '{frame}'")
-            if frame == "character":
-                char_bodies.append(body)
-        layout = self._char_layouts.get(tuple(char_bodies))
+        layout = self._char_layouts.get(self._char_bodies)
         if layout is None:
-            layout = self._char_layout(char_bodies)
+            layout = self._char_layout(list(self._char_bodies))
         model, errors, positions, wanted_positions, quat_index, joints, targets = layout
         if layout is not self._layout:
             # the take gathers these children's orientations, and no more of the room kept
@@ -492,21 +535,23 @@ class Controller:
             self._layout = layout
         self._difference = (model, errors, positions, wanted_positions)
         targets, char_frame = list(targets), []
-        for body, slots, joint_err, rotation, axis_rows, at in joints:
-            value = wanted.get(body)
-            if value is None:
+        for body, slots, joint_err, rotation, axis_rows, body_rotation, at in joints:
+            entry = wanted.get(body)
+            if entry is None:
                 # no target: the rest orientation, the same every tick (the feet by default)
                 child = self._rest_in_heading.get(body)
                 if child is None:
                     value = _IDENTITY if slots.type == "ball" else np.zeros(len(slots.dofs))
                     child = self._rest_in_heading[body] = self._child_in_heading(
-                        body, slots, value).tolist()
+                        body, slots, value)
             else:
-                child = self._child_in_heading(body, slots, value).tolist()
+                child = entry.child
+                if child is None:
+                    child = entry.child = self._child_in_heading(body, slots, entry.target)
             targets[at:at + 4] = quat_product(heading_floats, child)  # quat_multiply, in floats
             # the child's orientation error comes in its own frame; these rows project it on
             # the joint's DOF axes (the identity for a ball joint)
-            local_axes = self._cdof_flat[axis_rows].dot(self._xmat[slots.body_id])
+            local_axes = self._cdof_flat[axis_rows].dot(body_rotation)
             char_frame.append((joint_err, local_axes, rotation))
         if targets:
             self._char_target_area[:len(targets)] = targets
@@ -541,6 +586,7 @@ class Controller:
             k = body_id - first
             joints.append((body, slots, self._err[start:stop], rotations[3 * k:3 * k + 3],
                            _flat(slots.dofs, 6, 3).reshape(-1, 3),  # the DOFs' rotation axes
+                           self._xmat[body_id],  # the child's orientation (a view)
                            4 * k))  # where its target goes
         layout = (self._difference_model(span), self._buffer[:nv + 3 * span],
                   self._positions[:nq + 4 * span], self._targets[:nq + 4 * span],
@@ -557,21 +603,37 @@ class Controller:
             self._difference_models[count] = model
         return model
 
-    def _child_in_heading(self, body: str, slots, value) -> np.ndarray:
-        """The child's wanted orientation in the heading frame, from its joint target."""
-        description = self._bodies[body]
-        rest = np.asarray(description.quat, dtype=float)
+    def _child_in_heading(self, body: str, slots, value) -> list[float]:
+        """The child's wanted orientation in the heading frame, from its joint target: the
+        rest orientation times each axis's rotation (frames.quat_multiply and
+        quat_from_axis_angle, the same operations in Python floats)."""
+        constants = self._child_constants.get(body)
+        if constants is None:
+            description = self._bodies[body]
+            rest = tuple(np.asarray(description.quat, dtype=float).tolist())
+            axes = []
+            for axis in description.joint.axes:
+                x, y, z = (float(v) for v in axis)
+                axes.append((x, y, z, math.sqrt(x * x + y * y + z * z)))
+            constants = self._child_constants[body] = (rest, axes)
+        quat, axes = constants
         if slots.type == "ball":
-            return quat_multiply(rest, value)
-        quat = rest
-        for axis, angle in zip(description.joint.axes, value, strict=True):
-            quat = quat_multiply(quat, quat_from_axis_angle(axis, float(angle)))
-        return quat
+            return list(quat_product(quat, value.tolist()))
+        for (x, y, z, norm), angle in zip(axes, value.tolist(), strict=True):
+            if norm < 1e-12:
+                turn = (1.0, 0.0, 0.0, 0.0)
+            else:
+                half = 0.5 * angle
+                scale = math.sin(half) / norm
+                turn = (math.cos(half), x * scale, y * scale, z * scale)
+            quat = quat_product(quat, turn)
+        return list(quat)
 
     def _update_support(self, sim, t: ControlTargets) -> None:
         """Stance-hip shares and ankle limits from the foot loads; COM target and velocity."""
         self._double_contact = False
         forces = sim.foot_forces() if self._legs else {}
+        hip_shares: tuple[float, ...] = ()  # the values of _hip_share, when it has any
         if self._hip_legs:
             left = forces[self._legs["left"].foot]
             right = forces[self._legs["right"].foot]
@@ -591,14 +653,15 @@ class Controller:
                 # hold the pelvis with a leg in the air
                 shares = (left / total, right / total)
             first = min(3, self._hip_count)  # the left hip's DOFs come first
-            self._hip_share[:] = (shares[0],) * first + (shares[1],) * (self._hip_count - first)
+            hip_shares = (shares[0],) * first + (shares[1],) * (self._hip_count - first)
+            self._hip_share[:] = hip_shares
         if not self._bal_count:
             self._com_error_integral = np.zeros(2)
             return
         if self._ankle_count:
-            self._update_ankle_limits(sim, forces)
+            self._update_ankle_limits(forces, hip_shares)
         self._com_target = self.support.com_target(t.stance, t.toe_heel_ratio,
-                                                   t.stance_swing_ratio)
+                                                   t.stance_swing_ratio, self._heading_rotation)
         vx, vy = t.desired_com_velocity
         self._desired_velocity = self._heading_rotation.dot(np.array([vx, vy, 0.0]))
         # the integral in Python floats (the same IEEE operations as the array version, at a
@@ -607,14 +670,15 @@ class Controller:
         gains = self.gains
         target_x, target_y, _ = self._com_target.tolist()
         com_x, com_y, _ = self._com.tolist()
-        integral = []
-        for error, previous in zip((target_x - com_x, target_y - com_y),
-                                   self._com_error_integral.tolist(), strict=True):
-            error = error if abs(error) < gains.integral_zone else 0.0
-            value = previous + error / sim.animation_hz
-            integral.append(min(max(value, -gains.max_integral), gains.max_integral))
-        ix, iy = gains.ki * integral[0], gains.ki * integral[1]
-        self._com_error_integral = np.array(integral)
+        zone, bound, hz = gains.integral_zone, gains.max_integral, sim.animation_hz
+        previous_x, previous_y = self._com_error_integral.tolist()
+        error_x, error_y = target_x - com_x, target_y - com_y
+        error_x = error_x if abs(error_x) < zone else 0.0
+        error_y = error_y if abs(error_y) < zone else 0.0
+        integral_x = min(max(previous_x + error_x / hz, -bound), bound)
+        integral_y = min(max(previous_y + error_y / hz, -bound), bound)
+        ix, iy = gains.ki * integral_x, gains.ki * integral_y
+        self._com_error_integral = np.array((integral_x, integral_y))
         self._integral_accel = np.array((ix, iy))
         dvx, dvy, _ = self._desired_velocity.tolist()
         self._balance_constants = (gains.kp, gains.kd, target_x, target_y, dvx, dvy, ix, iy,
@@ -628,12 +692,12 @@ class Controller:
             float(self._integral_accel[0]), float(self._integral_accel[1]), gains.max_accel,
         )
 
-    def _update_ankle_limits(self, sim, forces: dict[str, float]) -> None:
+    def _update_ankle_limits(self, forces: dict[str, float],
+                             shares: tuple[float, ...]) -> None:
         """Per stance ankle: the pitch and roll torque its foot's contact can bear, and the
         weight's moment about its pitch axis (the vertical part of the virtual COM force)."""
         legs = self._stance_soles
         weight = self.total_mass * self._gravity
-        shares = self._hip_share.tolist()
         axes_z = self._cdof_flat[self._ankle_axes_z].tolist()  # z of each pitch axis
         bounds = []
         for k, (foot, sole) in enumerate(legs):
@@ -830,6 +894,43 @@ class Controller:
 _IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
 
+_OFFSET_ONLY = object()  # the value of a joint target cached from an offset alone
+_NUMBER_TYPES = frozenset((float, int, bool, np.float64))  # immutable numbers
+
+
+class _JointTarget:
+    """A joint's target from its pose value and offset (compared by identity)."""
+
+    __slots__ = ("value", "offset", "target", "qpos", "child")
+
+    def __init__(self, value, offset, target: np.ndarray, qpos: np.ndarray) -> None:
+        self.value, self.offset, self.target, self.qpos = value, offset, target, qpos
+        self.child: list | None = None  # _child_in_heading's floats, when first needed
+
+
+def _frozen(value) -> bool:
+    """Whether a target is numbers that cannot change in place (safe to compare later)."""
+    if type(value) is tuple:
+        return _NUMBER_TYPES.issuperset(map(type, value))
+    return value is None or type(value) in _NUMBER_TYPES
+
+
+def _same_numbers(cached, value) -> bool:
+    """Whether `value` gives the same target as the frozen `cached`: equal numbers with the
+    same signs of zero (0.0 == -0.0, but the targets would differ in their sign bits)."""
+    if cached is value:
+        return True
+    if type(cached) is tuple:
+        if type(value) is not tuple or len(value) != len(cached) or cached != value:
+            return False
+        return _frozen(value) and (0.0 not in cached or all(
+            math.copysign(1.0, a) == math.copysign(1.0, b)
+            for a, b in zip(cached, value, strict=True)))
+    if cached is None or type(value) not in _NUMBER_TYPES or cached != value:
+        return False
+    return cached != 0.0 or math.copysign(1.0, cached) == math.copysign(1.0, value)
+
+
 def _cat(arrays: list) -> np.ndarray:
     return np.concatenate(arrays).astype(int) if arrays else np.zeros(0, dtype=int)
 
@@ -906,6 +1007,13 @@ def _flat_by_column(rows: np.ndarray, width: int, take: int) -> np.ndarray:
 
 
 def _angles(body: str, slots, value, offset) -> np.ndarray:
+    if offset is None:
+        # the common case, a float or a tuple of them, checked in Python (the same array)
+        numbers = (value,) if type(value) is float else value if (
+            type(value) is tuple and _frozen(value)) else None
+        if (numbers is not None and len(numbers) == len(slots.qpos)
+                and all(map(math.isfinite, numbers))):
+            return np.array(numbers, dtype=float)
     angles = np.atleast_1d(np.asarray(value, dtype=float))
     if offset is not None:
         angles = angles + np.atleast_1d(np.asarray(offset, dtype=float))

@@ -361,30 +361,32 @@ class Simulation:
                                float(self._contact_force[0])))
         return out
 
-    def _contact_geoms(self) -> list[tuple[int, int]]:
-        """(geom1, geom2) of every active contact, read as two arrays: one `data.contact[i]`
-        struct per contact costs more than the rest of the tick's contact work."""
+    def _contact_geoms(self) -> list[list[int]]:
+        """[geom1, geom2] of every active contact, read as one array: one `data.contact[i]`
+        struct per contact (or each field of `data.contact`, ~1 us a read) costs more than
+        the rest of the tick's contact work."""
         if not self.data.ncon:
             return []
-        contact = self.data.contact
-        return list(zip(contact.geom1.tolist(), contact.geom2.tolist(), strict=True))
+        return self.data.contact.geom.tolist()
 
     def foot_forces(self) -> dict[str, float]:
         """Normal ground force on each foot (N); computed once per simulation state."""
-        key = (self.data.time, self.data.ncon, self._forward_count)
+        data = self.data
+        key = (data.time, data.ncon, self._forward_count)
         if self._foot_forces_key == key:
             return dict(self._foot_forces)
-        model, data = self.model, self.data
         forces = dict.fromkeys(self._foot_list, 0.0)
-        names, ground, geom_body = self._foot_names, self._ground_id, self._geom_body_ids
-        for i, (g1, g2) in enumerate(self._contact_geoms()):
-            mine = g2 if g1 == ground else g1 if g2 == ground else -1
-            if mine < 0:
-                continue
-            body = geom_body[mine]
-            if body in names:
-                mujoco.mj_contactForce(model, data, i, self._contact_force)
-                forces[names[body]] += float(self._contact_force[0])
+        if key[1]:
+            names, ground, geom_body = self._foot_names, self._ground_id, self._geom_body_ids
+            model, buffer, contact_force = self.model, self._contact_force, mujoco.mj_contactForce
+            for i, (g1, g2) in enumerate(data.contact.geom.tolist()):
+                mine = g2 if g1 == ground else g1 if g2 == ground else -1
+                if mine < 0:
+                    continue
+                body = geom_body[mine]
+                if body in names:
+                    contact_force(model, data, i, buffer)
+                    forces[names[body]] += buffer.item(0)
         self._foot_forces_key = key
         self._foot_forces = forces
         return dict(forces)

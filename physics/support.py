@@ -113,29 +113,53 @@ class SupportGeometry:
             self._sole_points[foot] = (toe_heel_ratio, local)
         return self._to_world(foot, local)
 
-    def com_target(self, stance: str, toe_heel_ratio: float, stance_swing_ratio: float):
-        """World point whose floor projection the balance controller brings the COM to."""
+    def com_target(self, stance: str, toe_heel_ratio: float, stance_swing_ratio: float,
+                   heading: np.ndarray | None = None) -> np.ndarray:
+        """World point whose floor projection the balance controller brings the COM to.
+
+        `heading` is heading_matrix() when the caller has it already (the controller's tick).
+        """
         com = self._com
         if self.left is None or self.right is None or stance == "none":
             return com.copy()
+        if stance == "double":
+            # 0.5 * (left + right) with the COM's height, each sole point position +
+            # rotation.dot(local): the same IEEE operations in Python floats after the dots
+            lx, ly, _ = self._sole_offset(self.left, toe_heel_ratio)
+            rx, ry, _ = self._sole_offset(self.right, toe_heel_ratio)
+            (lpx, lpy, _), (rpx, rpy, _) = (self._foot_frames[self.left][0].tolist(),
+                                            self._foot_frames[self.right][0].tolist())
+            return np.array((0.5 * ((lpx + lx) + (rpx + rx)), 0.5 * ((lpy + ly) + (rpy + ry)),
+                             com.item(2)))
         left = self.sole_point(self.left, toe_heel_ratio)
         right = self.sole_point(self.right, toe_heel_ratio)
-        if stance == "double":
-            target = 0.5 * (left + right)
+        stance_foot = self.left if stance == "left" else self.right
+        centre = left if stance == "left" else right
+        if heading is None:
+            heading = self.heading_matrix()
+        side = heading[:, 1] * (1.0 if stance == "left" else -1.0)
+        lateral_mid = (0.5 * (left + right) - centre) @ side
+        lateral_outer = self.soles[stance_foot].half_width
+        # np.clip to the bit (see control._clamp), without its scalar overhead
+        ratio = float(stance_swing_ratio)
+        ratio = 0.0 if ratio <= 0.0 else ratio
+        ratio = 1.0 if ratio >= 1.0 else ratio
+        if ratio <= 0.5:
+            lateral = lateral_mid * (1.0 - 2.0 * ratio)
         else:
-            stance_foot = self.left if stance == "left" else self.right
-            centre = left if stance == "left" else right
-            side = self.heading_matrix()[:, 1] * (1.0 if stance == "left" else -1.0)
-            lateral_mid = (0.5 * (left + right) - centre) @ side
-            lateral_outer = self.soles[stance_foot].half_width
-            ratio = float(np.clip(stance_swing_ratio, 0.0, 1.0))
-            if ratio <= 0.5:
-                lateral = lateral_mid * (1.0 - 2.0 * ratio)
-            else:
-                lateral = lateral_outer * (2.0 * ratio - 1.0)
-            target = centre + lateral * side
+            lateral = lateral_outer * (2.0 * ratio - 1.0)
+        target = centre + lateral * side
         target[2] = com[2]
         return target
+
+    def _sole_offset(self, foot: str, toe_heel_ratio: float) -> list[float]:
+        """sole_point(foot) minus the foot's origin, as floats: rotation.dot(local)."""
+        ratio, local = self._sole_points.get(foot, (None, None))
+        if ratio != toe_heel_ratio or local is None:
+            sole = self.soles[foot]
+            local = sole.heel + toe_heel_ratio * (sole.toe - sole.heel)
+            self._sole_points[foot] = (toe_heel_ratio, local)
+        return self._foot_frames[foot][1].dot(local).tolist()
 
     def support_polygon(self) -> np.ndarray:
         """Convex hull (counter-clockwise, (n, 2)) of the corners of feet touching the ground."""

@@ -176,3 +176,129 @@ def test_the_gathered_cdof_views_start_16_byte_aligned_as_new_arrays_do() -> Non
             x = rng.standard_normal(matrix.shape[1])
             matrix[:] = rng.standard_normal(matrix.shape)
             assert np.array_equal(_bits(matrix.dot(x)), _bits(matrix.copy().dot(x)))
+
+
+def _fresh_targets(sim: Simulation, targets: ControlTargets) -> tuple[np.ndarray, np.ndarray]:
+    """qtarget, and it followed by the character-frame children's world targets (the step's
+    second mj_differentiatePos input), as a new controller computes them for `targets`."""
+    fresh = Controller(sim, ControlTargets(
+        pose=dict(targets.pose), offsets=dict(targets.offsets), frames=dict(targets.frames)))
+    return fresh._qtarget.copy(), fresh._difference[3].copy()
+
+
+def test_cached_joint_targets_follow_every_change_of_the_targets() -> None:
+    """on_tick keeps each joint's target while its value is the same numbers, and writes into
+    qtarget only the joints that changed: after each change (in place, a new equal object,
+    a signed zero, an array changed in place, a removed joint, an offset, a frame), the
+    targets are those a new controller computes, to the bit."""
+    sim = Simulation.default()
+    sim.run(0.1)
+    t = ControlTargets(pose={"left_shin": 0.3, "right_thigh": (0.1, -0.2, 0.0)})
+    controller = Controller(sim, t)
+    ball_index = sim.index.joint("right_thigh").qpos
+    shin_index = sim.index.joint("left_shin").qpos
+    array = np.array([0.2, 0.1, 0.0])
+
+    def changes():
+        yield  # as set
+        t.pose["left_shin"] = 0.5  # in place
+        yield
+        t.pose["right_thigh"] = (0.1, -0.2, 0.0)  # a new tuple, equal: kept
+        yield
+        t.pose["left_shin"] = -0.0
+        yield
+        t.pose["left_shin"] = 0.0  # equal to -0.0, but not the same target bits
+        yield
+        t.pose["right_thigh"] = array
+        yield
+        array[1] = -0.4  # the same array, changed in place
+        yield
+        del t.pose["left_shin"]
+        yield
+        t.offsets["left_forearm"] = 0.25  # an offset alone
+        yield
+        t.offsets["right_thigh"] = (0.0, 0.0, 0.3)
+        yield
+        t.pose["left_forearm"] = 0.1  # with the offset now
+        yield
+        t.frames["left_thigh"] = "character"
+        yield
+        t.pose["left_thigh"] = (0.2, 0.0, 0.1)
+        yield
+        t.frames["left_thigh"] = "parent"
+        yield
+        t.offsets.clear()
+        t.pose.clear()
+        yield
+
+    seen = set()
+    for _ in changes():
+        controller.on_tick(sim)
+        qtarget, char_targets = _fresh_targets(sim, t)
+        assert np.array_equal(_bits(controller._qtarget), _bits(qtarget))
+        assert np.array_equal(_bits(controller._difference[3]), _bits(char_targets))
+        seen.add((float(controller._qtarget[shin_index][0]),
+                  math.copysign(1.0, controller._qtarget[shin_index][0]),
+                  tuple(controller._qtarget[ball_index].tolist())))
+    assert len(seen) >= 6  # the targets did change along the way
+    # all cleared: every joint back to rest (the root's slots hold the heading's orientation)
+    assert np.array_equal(controller._qtarget[7:], sim.model.qpos0[7:])
+
+
+def test_support_com_target_in_floats_matches_the_array_code() -> None:
+    """The double-stance COM target in Python floats and the single-stance one given the
+    controller's heading matrix are the array code's, to the bit."""
+    from physics.frames import heading_matrix
+    sim = Simulation.default()
+    sim.run(0.3)
+    support = Controller(sim, ControlTargets()).support
+    com = support._com
+    for ratio in (0.0, 0.3, 0.45, 1.0):
+        left = support.sole_point(support.left, ratio)
+        right = support.sole_point(support.right, ratio)
+        expected = 0.5 * (left + right)
+        expected[2] = com[2]
+        assert np.array_equal(_bits(support.com_target("double", ratio, 0.0)), _bits(expected))
+        heading = heading_matrix(sim.data.xquat[sim.index.root_id])
+        for stance in ("left", "right"):
+            for swing in (-0.5, -0.0, 0.0, 0.25, 0.5, 0.75, 1.0, 2.0):
+                given = support.com_target(stance, ratio, swing, heading)
+                centre = left if stance == "left" else right
+                side = heading[:, 1] * (1.0 if stance == "left" else -1.0)
+                clipped = float(np.clip(swing, 0.0, 1.0))
+                lateral = ((0.5 * (left + right) - centre) @ side * (1.0 - 2.0 * clipped)
+                           if clipped <= 0.5 else support.soles[
+                               support.left if stance == "left" else support.right
+                           ].half_width * (2.0 * clipped - 1.0))
+                target = centre + lateral * side
+                target[2] = com[2]
+                assert np.array_equal(_bits(given), _bits(target))
+                assert np.array_equal(_bits(given),
+                                      _bits(support.com_target(stance, ratio, swing)))
+
+
+def test_child_in_heading_in_floats_is_the_quaternion_code() -> None:
+    """The character-frame child orientation, written in Python floats, is the rest
+    orientation times frames.quat_from_axis_angle of each axis, by frames.quat_multiply."""
+    from physics.frames import quat_from_axis_angle, quat_multiply
+    sim = Simulation.default()
+    controller = Controller(sim, ControlTargets())
+    rng = np.random.default_rng(3)
+    checked = 0
+    for body in sim.character.bodies[1:]:
+        slots = sim.index.joint(body.name)
+        for _ in range(10):
+            if slots.type == "ball":
+                value = rng.standard_normal(4)
+                value /= np.linalg.norm(value)
+                expected = quat_multiply(np.asarray(body.quat, dtype=float), value)
+            else:
+                value = rng.uniform(-2.0, 2.0, len(slots.dofs))
+                value[0] = -0.0 if checked % 3 == 0 else value[0]
+                expected = np.asarray(body.quat, dtype=float)
+                for axis, angle in zip(body.joint.axes, value, strict=True):
+                    expected = quat_multiply(expected, quat_from_axis_angle(axis, float(angle)))
+            got = controller._child_in_heading(body.name, slots, value)
+            assert np.array_equal(_bits(got), _bits(expected))
+            checked += 1
+    assert checked >= 100

@@ -60,11 +60,12 @@ def from_vector(vector: Vector) -> WalkParameters:
     return WalkParameters().replace(**changes)
 
 
-def mutate(vector: Vector, rng: random.Random) -> Vector:
+def mutate(vector: Vector, rng: random.Random, scalars: dict[str, float] = SCALARS) -> Vector:
+    """A copy with 1-3 numbers moved: scalars by their sigma in `scalars`, knots by KNOT_SIGMA."""
     child = json.loads(json.dumps(vector))
-    for name in rng.sample(list(SCALARS) + list(KNOTS), rng.randint(1, 3)):
-        if name in SCALARS:
-            child[name] += rng.gauss(0.0, SCALARS[name])
+    for name in rng.sample(list(scalars) + list(KNOTS), rng.randint(1, 3)):
+        if name in scalars:
+            child[name] += rng.gauss(0.0, scalars[name])
         else:
             knot = child[name][rng.randrange(len(child[name]))]
             knot[1] += rng.gauss(0.0, KNOT_SIGMA)

@@ -33,6 +33,7 @@ import time
 
 import numpy as np
 
+from controllers.tuning.search_walk import mutate
 from controllers.walk_network import WalkParameters, build_walk_network, set_desired_velocity
 from controllers.walk_trials import run_walk, survives_push, walk_simulation
 
@@ -75,17 +76,6 @@ def from_vector(vector: Vector, base: WalkParameters) -> WalkParameters:
     for name in KNOTS:
         changes[name] = tuple((float(t), float(v)) for t, v in vector[name])
     return base.replace(**changes)
-
-
-def mutate(vector: Vector, rng: random.Random) -> Vector:
-    child = json.loads(json.dumps(vector))
-    for name in rng.sample(list(SCALARS) + list(KNOTS), rng.randint(1, 3)):
-        if name in SCALARS:
-            child[name] += rng.gauss(0.0, SCALARS[name])
-        else:
-            knot = child[name][rng.randrange(len(child[name]))]
-            knot[1] += rng.gauss(0.0, KNOT_SIGMA)
-    return child
 
 
 def speed_trial(graph, velocity: float):
@@ -169,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     print("start", round(best_score, 2), summary, flush=True)
     for iteration in range(args.iterations):
         started = time.perf_counter()
-        candidate = mutate(best, rng)
+        candidate = mutate(best, rng, SCALARS)
         score, summary = evaluate(from_vector(candidate, base), args.min_speed)
         if log is not None:
             log.write(json.dumps({"iteration": iteration, "summary": summary,

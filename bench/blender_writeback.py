@@ -6,19 +6,36 @@ animation tick of a standing run; `writeback_share` is that over the physics tic
 `bake_share` is what baking a 600-frame take adds (recording each tick's pose, then writing all
 keys into the Action with `foreach_set`) over the time spent simulating the same ticks; it must
 stay under 0.1.
+
+The first Simulate after installing, with the Linux zip of this Python's Blender lines installed
+from the zip alone into a fresh user folder (tools/extension_sandbox.py), each in a new process:
+- `first_simulate_cold_s`: install and enable, then Simulate at once, with an empty kernel cache:
+  the seconds from the operator's call to the end of its first tick (one tick, 1/60 s), which
+  include waiting for the background warm-up to compile the kernel (`cold_warmup` says how it
+  was prepared);
+- `enable_s`: enabling the installed extension in a new process (imports, classes, starting the
+  warm-up), then `first_simulate_s`: Simulate to its first tick after the warm-up is done
+  (`warm_warmup` says it loaded the cache); at most 1.
 """
 
 from __future__ import annotations
 
+import json
 import statistics
+import subprocess
 import sys
+import tempfile
+import textwrap
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tools"))
 
 import bpy  # noqa: E402
+import build_extension  # noqa: E402
+from extension_sandbox import blender_like_site, user_environment  # noqa: E402
 
 import motionnet_addon  # noqa: E402
 from motionnet_addon.convert import graph_to_tree  # noqa: E402
@@ -31,6 +48,37 @@ STANDING = ROOT / "controllers" / "standing.json"
 WRITEBACK_TICKS = 300
 BAKE_FRAMES = 600
 BAKE_SHARE_LIMIT = 0.1
+FIRST_SIMULATE_LIMIT = 1.0
+WHEEL_CACHE = ROOT / "dist" / "wheel-cache"
+
+# argv: site folder, zip ("" when installed already); prints one RESULT line of JSON
+FIRST_SIMULATE = textwrap.dedent("""
+    import json, sys, time
+    sys.path[:0] = [sys.argv[1]]
+    import addon_utils
+    import bpy
+
+    NAME = "bl_ext.user_default.motionnet"
+    result = {}
+    if sys.argv[2]:
+        bpy.ops.extensions.package_install_files(filepath=sys.argv[2], repo="user_default",
+                                                 enable_on_install=True)
+    else:
+        began = time.perf_counter()
+        addon_utils.enable(NAME, default_set=True)
+        result["enable_s"] = time.perf_counter() - began
+    from bl_ext.user_default.motionnet.motionnet_addon import warmup
+
+    bpy.ops.motionnet.add_humanoid()
+    if not sys.argv[2]:
+        warmup.wait()
+    began = time.perf_counter()
+    status = bpy.ops.motionnet.simulate(seconds=1.0 / 60.0)
+    result["first_simulate_s"] = time.perf_counter() - began
+    result["status"] = sorted(status)
+    result["warmup"] = warmup.STATE.prepared.how if warmup.STATE.prepared else warmup.STATE.error
+    print("RESULT " + json.dumps(result))
+""")
 
 
 def standing_scene():
@@ -94,11 +142,41 @@ def bake(scene) -> dict[str, float]:
             "bake_share": (recording[0] + writing) / simulating}
 
 
+def first_simulate() -> dict[str, float | str]:
+    """The first Simulate after installing the Linux zip: cold (empty kernel cache) and after
+    the background warm-up, each in a new process on one fresh user folder."""
+    line = build_extension.family(f"{sys.version_info.major}.{sys.version_info.minor}")
+    wheels = build_extension.resolve(build_extension.PLATFORMS["linux-x64"], WHEEL_CACHE,
+                                     line.python)
+    with tempfile.TemporaryDirectory(prefix="motionnet-bench-") as scratch:
+        folder = Path(scratch)
+        (zip_path,) = build_extension.build(line, ["linux-x64"], WHEEL_CACHE, folder / "dist")
+        site = blender_like_site(folder / "site", wheels)
+        env = user_environment(folder / "blender_user")
+        runs = []
+        for argument in (str(zip_path), ""):
+            done = subprocess.run([sys.executable, "-S", "-c", FIRST_SIMULATE, str(site),
+                                   argument], cwd=folder, env=env, capture_output=True,
+                                  text=True, timeout=600)
+            found = [text for text in done.stdout.splitlines() if text.startswith("RESULT ")]
+            if done.returncode != 0 or not found:
+                raise RuntimeError(f"the installed extension failed:\n{done.stderr[-3000:]}")
+            runs.append(json.loads(found[-1][len("RESULT "):]))
+    cold, warm = runs
+    for run in runs:
+        if run["status"] != ["FINISHED"]:
+            raise RuntimeError(f"Simulate did not finish: {run}")
+    return {"first_simulate_cold_s": cold["first_simulate_s"], "cold_warmup": cold["warmup"],
+            "enable_s": warm["enable_s"], "first_simulate_s": warm["first_simulate_s"],
+            "warm_warmup": warm["warmup"]}
+
+
 def main() -> None:
+    figures = first_simulate()
     motionnet_addon.register()
     try:
         scene = standing_scene()
-        figures = writeback(scene)
+        figures.update(writeback(scene))
         figures.update(bake(standing_scene()))
     finally:
         motionnet_addon.unregister()
@@ -106,6 +184,9 @@ def main() -> None:
         print(f"{name}: {value:.4g}" if isinstance(value, float) else f"{name}: {value}")
     if figures["bake_share"] >= BAKE_SHARE_LIMIT:
         sys.exit(f"bake_share {figures['bake_share']:.3f} is not under {BAKE_SHARE_LIMIT}")
+    if figures["first_simulate_s"] > FIRST_SIMULATE_LIMIT:
+        sys.exit(f"first_simulate_s {figures['first_simulate_s']:.2f} is over "
+                 f"{FIRST_SIMULATE_LIMIT}")
 
 
 if __name__ == "__main__":

@@ -3,8 +3,9 @@
 The synthetic source (a ray-cast MuJoCo hand) lives in `synthetic.py` and implements the same
 `DepthSource` interface, so capture, training and live use never ask where frames come from.
 
-Which live devices work with the pip OpenCV build (opencv-contrib-python-headless 4.11): it has
-the V4L2, OBSENSOR, GStreamer and FFmpeg video backends but no OpenNI2 and no librealsense.
+Which live devices work with the pip OpenCV builds (opencv-contrib-python-headless 4.11 and 5.1):
+they have the V4L2, OBSENSOR, GStreamer and FFmpeg video backends but no OpenNI2 and no
+librealsense.
 - Orbbec cameras supported by OpenCV's built-in OBSENSOR backend (Astra+/Astra 2, Gemini 2,
   Femto series): 16-bit depth in millimetres, intrinsics read from the device.
 - Intel RealSense (D4xx, SR300/SR305) and other UVC depth cameras on Linux through V4L2, on the

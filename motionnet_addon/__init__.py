@@ -1,8 +1,8 @@
 """The Blender layer of MotionNet: the only package that imports bpy.
 
 It converts and displays; physics and graph evaluation happen in the pure packages. Enabling the
-add-on only defines classes: MuJoCo and the physics package are imported inside the operators
-that need them.
+add-on only defines classes and starts the background warm-up (warmup.py), which imports MuJoCo
+and prepares the compiled physics step on a thread; the operators import what they need inside.
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ from . import (  # noqa: E402
     search_panel,
     settings,
     sockets,
+    warmup,
 )
 
 # Registered in this order, unregistered in reverse: property groups before the types that
@@ -62,6 +63,7 @@ def register() -> None:
         hook = getattr(module, "register", None)
         if hook is not None:
             hook()
+    warmup.start()  # MuJoCo and the compiled physics step, in the background
     _unregister_at_exit_on_bpy_4(bpy)
 
 

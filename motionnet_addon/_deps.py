@@ -17,6 +17,30 @@ import sys
 from pathlib import Path
 
 SIBLINGS = ("node_tree", "physics", "robot")
+# The OpenCV the extension bundles, by the major version of Blender's numpy (Blender 5.1+ ships
+# numpy 2, 4.5 and 5.0 numpy 1.26); the pins in pyproject.toml and requirements-py311.lock, which
+# tests/blender/test_extension.py checks these against.
+OPENCV_FOR_NUMPY = {1: "4.11.0.86", 2: "5.1.0.95"}
+# the oldest macOS (arm64) each of those has wheels for
+OPENCV_MACOS_FOR_NUMPY = {1: "13", 2: "15"}
+
+
+def _numpy_major() -> int:
+    import numpy
+
+    major = int(numpy.__version__.split(".")[0])
+    return major if major in OPENCV_FOR_NUMPY else max(OPENCV_FOR_NUMPY)
+
+
+def opencv_requirement() -> str:
+    """The pip requirement of the OpenCV that fits this Blender's numpy (for install hints)."""
+    return f"opencv-contrib-python-headless=={OPENCV_FOR_NUMPY[_numpy_major()]}"
+
+
+def opencv_platforms() -> str:
+    """Where the bundled OpenCV loads, for this Blender's zip (its wheels' platforms)."""
+    return (f"Linux x64, Windows x64 and macOS {OPENCV_MACOS_FOR_NUMPY[_numpy_major()]}+ "
+            "(arm64)")
 EXTENSION_ROOT = Path(__file__).resolve().parent.parent
 
 

@@ -31,9 +31,11 @@ if TYPE_CHECKING:
     from handnet.preprocess import CaptureVolume
     from handnet.sources import DepthSource
 
-OPENCV_HINT = ("the extension bundles OpenCV, but it did not load here (macOS before 13 has no "
-               "wheel for it): install it into Blender's Python, e.g. '<blender>/python/bin/"
-               "python3 -m pip install opencv-contrib-python-headless==4.11.0.86'")
+def opencv_hint() -> str:
+    """How to get OpenCV where the bundled one does not load."""
+    return (f"the extension bundles OpenCV for {_deps.opencv_platforms()}, but it did not "
+            "load here: install it into Blender's Python, e.g. '<blender>/python/bin/"
+            f"python3 -m pip install {_deps.opencv_requirement()}'")
 
 
 class OpenCVMissingError(MotionNetError):
@@ -53,7 +55,7 @@ def opencv_problem() -> str:
         try:
             import cv2  # noqa: F401
         except ImportError as error:
-            _OPENCV["problem"] = f"OpenCV (cv2) is not available ({error}): {OPENCV_HINT}"
+            _OPENCV["problem"] = f"OpenCV (cv2) is not available ({error}): {opencv_hint()}"
         else:
             _OPENCV["problem"] = ""
     return _OPENCV["problem"] or ""
@@ -75,7 +77,7 @@ def handnet(name: str) -> ModuleType:
     except ImportError as error:
         forget_opencv_check()
         raise OpenCVMissingError(f"the Kinect training panel needs OpenCV (cv2): {error}; "
-                                 f"{OPENCV_HINT}") from None
+                                 f"{opencv_hint()}") from None
     package = _deps.extension_package()
     prefix = "handnet" if not package or "handnet" in sys.modules else f"{package}.handnet"
     return importlib.import_module(f"{prefix}.{name}")

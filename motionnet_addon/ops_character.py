@@ -8,6 +8,10 @@ from __future__ import annotations
 import bpy
 from bpy_extras.io_utils import ImportHelper
 
+from . import _deps
+
+STANDING_CONTROLLER = _deps.EXTENSION_ROOT / "controllers" / "standing.json"
+
 
 def add_humanoid(context, new_scene: bool = True, height: float = 1.75, mass: float = 70.0):
     """The default humanoid as an armature, in a new scene with a camera in front of it."""
@@ -46,6 +50,10 @@ class MOTIONNET_OT_add_humanoid(bpy.types.Operator):
     height: bpy.props.FloatProperty(name="Height", default=1.75, min=0.5, max=3.0,
                                     unit="LENGTH")
     mass: bpy.props.FloatProperty(name="Mass", default=70.0, min=10.0, max=300.0, unit="MASS")
+    standing_controller: bpy.props.BoolProperty(
+        name="Standing Controller", default=True,
+        description="when the scene has no controller yet, give it the shipped standing "
+        "controller, so that Simulate works at once")
 
     def invoke(self, context, event):
         from .settings import preferences
@@ -63,6 +71,11 @@ class MOTIONNET_OT_add_humanoid(bpy.types.Operator):
         except ModelError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
+        settings = obj.users_scene[0].motionnet if obj.users_scene else context.scene.motionnet
+        if self.standing_controller and settings.tree is None:
+            from .ops_io import import_controller
+
+            settings.tree = import_controller(str(STANDING_CONTROLLER))
         self.report({"INFO"}, f"added '{obj.name}' with {len(obj.data.bones)} bones")
         return {"FINISHED"}
 

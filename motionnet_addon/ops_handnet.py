@@ -30,7 +30,8 @@ PLOT_IMAGE = "MotionNet Convergence"
 HAND_IMAGE = "MotionNet Hand Image"
 JOB_POLL_SECONDS = 0.1
 LIVE_HZ = 30.0
-SHADOW_HAND = _deps.EXTENSION_ROOT.parent / "shared" / "realdata" / "mujoco" / "shadow_hand"
+# The synthetic source's default hand, shipped with the extension (handnet/models/README.md)
+SHADOW_HAND = _deps.EXTENSION_ROOT / "handnet" / "models" / "shadow_hand"
 
 
 class _State:

@@ -18,8 +18,9 @@ from pathlib import Path
 import bpy
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
+from . import online
+
 ACTIVE: dict = {"session": None, "streamer": None}  # the connection and the running stream
-LOCAL_HOSTS = {"localhost", "127.0.0.1", "::1", "[::1]"}
 MODAL_SETTLE = 0.5  # s the modal stream waits for the last log when it ends (UI stays live)
 
 
@@ -35,15 +36,6 @@ def _character(operator, context):
     if obj is None:
         operator.report({"ERROR"}, "choose a character in the MotionNet Character panel")
     return obj
-
-
-def _needs_network(url: str) -> bool:
-    """A socket:// or rfc2217:// URL to another machine (the local relay server is not)."""
-    for scheme in ("socket://", "rfc2217://"):
-        if url.startswith(scheme):
-            host = url[len(scheme):].split("/", 1)[0].rsplit(":", 1)[0]
-            return host.lower() not in LOCAL_HOSTS
-    return False
 
 
 def _reader(context, joint_map):
@@ -129,9 +121,9 @@ class MOTIONNET_OT_robot_connect(bpy.types.Operator):
         if port == PORT_URL and not url:
             self.report({"ERROR"}, "type the robot's URL (e.g. socket://robot:5000)")
             return {"CANCELLED"}
-        if port != PORT_EMULATOR and _needs_network(url) and not bpy.app.online_access:
-            self.report({"ERROR"}, f"{url} is another machine and online access is off: allow "
-                        f"it in Preferences > System > Network")
+        refusal = "" if port == PORT_EMULATOR else online.offline_refusal(url)
+        if refusal:
+            self.report({"ERROR"}, refusal)
             return {"CANCELLED"}
         log_path = log_path_for(settings)
         where = "the emulator" if port == PORT_EMULATOR else url

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import bpy
 
+from . import online
 from .errors import MotionNetError
 
 ACTIVE: dict = {"job": None}  # the interactive search, so Cancel (and a file load) reach it
@@ -520,6 +521,11 @@ class MOTIONNET_OT_search(bpy.types.Operator):
         except (NodeTreeError, MotionNetError, OSError) as error:
             settings.spec_error = _describe(error)
             self.report({"ERROR"}, f"search: {settings.spec_error}")
+            return None
+        refusal = online.offline_refusal(settings.scheduler) if settings.scheduler else ""
+        if refusal:
+            settings.spec_error = refusal
+            self.report({"ERROR"}, f"search: {refusal}")
             return None
         show_spec(settings, spec)
         job = SearchJob(spec, folder, workers=settings.workers, address=settings.scheduler,

@@ -48,22 +48,39 @@ def make_runner(operator, context, write_pose: bool = True):
 
 
 def _prepare_step_kernel(operator, context) -> None:
-    """The controller's compiled step (physics/step_kernel.py), ready before the run starts:
-    the first run after installing compiles it (a few seconds, under a wait cursor), later
-    sessions load it from numba's cache."""
+    """The controller's compiled step (physics/step_kernel.py), ready before the run starts.
+    The add-on prepares it in the background once enabled (warmup.py); a run started before that
+    is done waits for it under the wait cursor, and the first run says once what happened
+    (compiled, with its time, or loaded from the cache)."""
     from physics import step_kernel
 
+    from . import warmup
+
+    state = warmup.STATE
+    manager = context.window_manager
+    if state.thread is not None and not state.done.is_set():
+        manager.progress_begin(0, 1)
+        try:
+            warmup.wait()
+        finally:
+            manager.progress_end()
+    if state.done.is_set() and not state.told:
+        state.told = True
+        if state.error:
+            operator.report({"WARNING"}, "MotionNet: preparing the physics step in the "
+                                         f"background failed ({state.error}); trying now")
+        else:
+            operator.report({"INFO"}, "MotionNet: physics step "
+                                      + warmup.describe(state.prepared, background=True))
     if step_kernel.ready():
         return
-    manager = context.window_manager
     manager.progress_begin(0, 1)
     try:
-        seconds = step_kernel.prepare()
+        prepared = step_kernel.prepare()
     finally:
         manager.progress_end()
-    if seconds > 1.0:
-        operator.report({"INFO"}, f"MotionNet: compiled the physics step in {seconds:.1f} s "
-                                  "(once; later sessions load it from the cache)")
+    operator.report({"INFO"}, "MotionNet: physics step "
+                              + warmup.describe(prepared, background=False))
 
 
 class MOTIONNET_OT_simulate(bpy.types.Operator):

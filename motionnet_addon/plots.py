@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import _deps
 from .errors import MotionNetError
 
 FONT_SCALE = 0.4
@@ -25,10 +26,11 @@ PALETTE = ((180, 119, 31), (14, 127, 255), (44, 160, 44), (40, 39, 214), (189, 1
 MARGINS = (64, 20, 34, 44)  # left, right, top, bottom
 
 
-OPENCV_FIX = ("the MotionNet extension bundles it for Linux x64, Windows x64 and macOS 13+ "
-              "(arm64); elsewhere, or with the add-on run from source, install it into "
-              "Blender's Python: '<blender>/python/bin/python3 -m pip install "
-              "opencv-contrib-python-headless==4.11.0.86'")
+def opencv_fix() -> str:
+    """How to get OpenCV where the bundled one does not load."""
+    return (f"the MotionNet extension bundles it for {_deps.opencv_platforms()}; elsewhere, "
+            "or with the add-on run from source, install it into Blender's Python: "
+            f"'<blender>/python/bin/python3 -m pip install {_deps.opencv_requirement()}'")
 
 
 class OpenCVMissingError(MotionNetError, OSError):
@@ -41,7 +43,7 @@ def _cv2():
         import cv2
     except ImportError as error:
         raise OpenCVMissingError(f"the plots need OpenCV (cv2), which does not import here "
-                                 f"({error}): {OPENCV_FIX}") from None
+                                 f"({error}): {opencv_fix()}") from None
     return cv2
 
 

@@ -12,7 +12,7 @@ import tempfile
 
 import bpy
 
-from . import _deps
+from . import _deps, warmup
 from .nodes import TREE_IDNAME
 
 
@@ -87,6 +87,7 @@ class MotionNetPreferences(bpy.types.AddonPreferences):
         layout = self.layout
         layout.prop(self, "cache_folder")
         layout.label(text=f"In use: {cache_folder()}")
+        layout.label(text=warmup.status())
         layout.prop(self, "default_physics_hz")
         layout.prop(self, "default_stiffness")
         layout.prop(self, "new_scene")

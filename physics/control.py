@@ -117,6 +117,7 @@ class Controller:
 
     def __init__(self, sim, targets: ControlTargets | None = None,
                  gains: BalanceGains | None = None) -> None:
+        step_kernel.attach_cache()  # before the kernel's first compile in this process
         self.sim = sim
         self.index = index = sim.index
         self.model = model = sim.model

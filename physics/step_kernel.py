@@ -4,7 +4,8 @@ Why compiled: at every physics step a numpy or MuJoCo call from Python costs mor
 arithmetic on these few dozen numbers. Written as array calls, the step took as long as
 MuJoCo's own step (bench/physics_speed.py, overhead_ratio about 2.0); as one numba function it
 is one call of a few microseconds. numba compiles it on first use and caches the machine code
-beside this file (or in numba's user cache when this folder is read-only).
+where kernel_cache.py says (a folder the add-on names, else numba's own places), so that later
+processes load it in a fraction of a second.
 
 The kernel knows no bodies or channels. `Controller` (control.py) lays out:
 - `plan` (int64): where each MjData array starts in `memory` (a flat view over MjData's
@@ -19,9 +20,14 @@ Each part is the operation thesis section 3.4 describes (see control.py's module
 from __future__ import annotations
 
 import math
+import threading
+import time
+from dataclasses import dataclass
 
 import numba
 import numpy as np
+
+from . import kernel_cache
 
 # joint types (mujoco.mjtJoint)
 FREE, BALL, SLIDE, HINGE = 0, 1, 2, 3
@@ -58,13 +64,9 @@ CHAR_WIDTH = 13  # world target quaternion (4), then up to 3 rows of DOF axes (c
 
 
 def _compiled(**options):
-    """numba.njit with its machine code cached beside this file (or in numba's user cache);
-    without any writable cache folder, compiled afresh in each process instead of failing."""
+    """numba.njit, uncached until `attach_cache` gives it the cache kernel_cache.py places."""
     def decorate(function):
-        try:
-            return numba.njit(cache=True, nogil=True, **options)(function)
-        except RuntimeError:  # numba: "cannot cache function ...: no locator available"
-            return numba.njit(nogil=True, **options)(function)
+        return numba.njit(nogil=True, **options)(function)
     return decorate
 
 
@@ -310,17 +312,45 @@ def control_step(memory: np.ndarray, plan: np.ndarray, params: np.ndarray,
         memory[qfrc + d] = max(min(tau[d], params[limit + d]), -params[limit + d])
 
 
+@dataclass(frozen=True)
+class Prepared:
+    """What `prepare` did: "compiled" the kernel, "loaded" it from the cache, or found it
+    "ready" in this process; in how many seconds, and where it caches (None: uncached)."""
+
+    how: str
+    seconds: float
+    cache_path: str | None
+
+
+_cache: dict[str, kernel_cache.Attached] = {}
+_cache_lock = threading.Lock()  # a warm-up thread and a run may both come first
+
+
+def attach_cache() -> kernel_cache.Attached:
+    """The kernel's disk cache, attached once per process before its first compile (so the
+    host can name the folder after importing this module); cheap after the first call."""
+    attached = _cache.get("control_step")
+    if attached is None:
+        with _cache_lock:
+            if "control_step" not in _cache:
+                _cache["control_step"] = kernel_cache.attach(control_step)
+            attached = _cache["control_step"]
+    return attached
+
+
 def ready() -> bool:
     """Whether this process has the kernel's machine code (compiled or loaded from cache)."""
     return bool(control_step.signatures)
 
 
-def prepare() -> float:
+def prepare() -> Prepared:
     """Compile the kernel (or load it from the cache) now, on an empty plan, so that the
-    first physics step of a run does not pause; returns the seconds it took."""
-    import time
-
+    first physics step of a run does not pause."""
+    cache = attach_cache()
+    if ready():
+        return Prepared("ready", 0.0, cache.path)
     began = time.perf_counter()
     control_step(np.zeros(16), np.zeros(HEADER, dtype=np.int64), np.zeros(BALANCE_SIZE),
                  np.zeros(work_size(0, 0)))
-    return time.perf_counter() - began
+    loaded = sum(control_step.stats.cache_hits.values()) > 0
+    return Prepared("loaded" if loaded else "compiled", time.perf_counter() - began, cache.path)

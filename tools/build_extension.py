@@ -1,15 +1,19 @@
 """Build the MotionNet extension zips with Blender's own tool, wheels bundled per platform.
 
-`make extension` runs this. The wheels are the dependency closure of the pins in pyproject.toml
-that Blender does not ship (mujoco and its dependencies, numba and its llvmlite, OpenCV,
-pyserial), versions from the pins or requirements.lock, downloaded as binaries for each platform
-with `pip download --no-deps`.
-The manifest's `platforms` and `wheels` lists are rewritten from that closure (`--update-manifest`),
-then a clean copy of the extension (the manifest reduced to the platforms asked for) is built
-with `blender_ext.py build --split-platforms`: one zip per platform, holding only its wheels.
+`make extension` runs this. One zip per family and platform: a family is the supported Blender
+lines on one Python (pyproject's [tool.motionnet.blender]; 3.13 for Blender 5.1-5.3, 3.11 for 4.5
+and 5.0), since its wheels are built for that Python and its numpy (2.x or 1.26), and OpenCV's
+abi3 wheels allow one OpenCV version a platform. Each zip's manifest says which Blender versions
+take it (`blender_version_min`, and `blender_version_max` where a newer family takes over).
 
-    python tools/build_extension.py [--platform linux-x64 ...] [--wheels DIR] [--out DIR]
-                                    [--update-manifest]
+The wheels are the dependency closure of the pins that Blender does not ship (mujoco-core,
+numba and its llvmlite, OpenCV, pyserial), at the family's versions (its Python's lock file), as
+binaries for each platform (`pip download --no-deps`), less what nothing imports (LEFT_OUT). A
+clean copy of the extension, its manifest given the family's versions, platforms and wheels, is
+built with `blender_ext.py build --split-platforms`: one zip per platform, with only its wheels.
+
+    python tools/build_extension.py [--family 3.13 ...] [--platform linux-x64 ...]
+                                    [--wheels DIR] [--out DIR]
 """
 
 from __future__ import annotations
@@ -32,7 +36,8 @@ from packaging.utils import canonicalize_name
 
 ROOT = Path(__file__).resolve().parent.parent
 MANIFEST = ROOT / "blender_manifest.toml"
-PYTHON_VERSION = "3.11"  # Blender 4.2 .. 5.0 embed CPython 3.11
+sys.path.insert(0, str(ROOT / "tools"))
+import pinned_requirements  # noqa: E402
 
 # Never bundled: Blender is bpy and ships numpy (numba's numpy requirement, >=1.22,<2.6, is met
 # by Blender's). The two large wheels, together about 80 % of each zip (114-145 MB):
@@ -43,6 +48,57 @@ PYTHON_VERSION = "3.11"  # Blender 4.2 .. 5.0 embed CPython 3.11
 #   (motionnet_addon/plots.py) and for the Kinect Training panel (handnet), which would
 #   otherwise fail in every plain Blender.
 NOT_BUNDLED = frozenset({"bpy", "numpy"})
+
+# Required by mujoco's metadata but imported by nothing of ours, and `import mujoco` works without
+# them (it imports its renderer and viewer only when asked): its interactive viewer and studio
+# (glfw, PyOpenGL, mujoco-studio, which brings its wasm and websockets), about 14 MB a zip. The
+# extension test imports the bundled MuJoCo from the Linux zip without them; the mujoco package is
+# the same py3-none-any wheel on every platform, and test_extension.py checks that each platform's
+# mujoco-core has the same __init__.py.
+LEFT_OUT = frozenset({"glfw", "pyopengl", "mujoco-studio"})
+
+
+@dataclass(frozen=True)
+class Family:
+    """The supported Blender lines on one Python: one zip per platform for all of them."""
+
+    python: str  # "3.13"
+    blenders: tuple[str, ...]  # the lines, oldest first: ("5.1", "5.2", "5.3")
+    version_max: str | None  # the first Blender this family does not serve (a newer one does)
+
+    @property
+    def name(self) -> str:
+        """As in the zip's name: "blender5.1-5.3"."""
+        first, last = self.blenders[0], self.blenders[-1]
+        return f"blender{first}" + (f"-{last}" if last != first else "")
+
+    @property
+    def version_min(self) -> str:
+        return f"{self.blenders[0]}.0"
+
+    def zip_name(self, version: str, platform: str) -> str:
+        return f"motionnet-{version}-{self.name}-{platform.replace('-', '_')}.zip"
+
+
+def families() -> list[Family]:
+    """The families of pyproject's lines, newest first."""
+    by_python: dict[str, list[str]] = {}
+    for entry in pinned_requirements.lines():
+        by_python.setdefault(entry["python"], []).append(entry["blender"])
+    found, newer_min = [], None
+    for python, blenders in by_python.items():  # lines are listed newest first
+        family = Family(python, tuple(reversed(blenders)), newer_min)
+        found.append(family)
+        newer_min = family.version_min
+    return found
+
+
+def family(python: str) -> Family:
+    """The family of one Python, e.g. "3.11"."""
+    for candidate in families():
+        if candidate.python == python:
+            return candidate
+    raise ValueError(f"no supported Blender line runs on Python {python}")
 
 
 @dataclass(frozen=True)
@@ -57,8 +113,7 @@ class Platform:
 # Blender 5.0 needs glibc 2.28 on Linux and macOS 11.2 on Apple Silicon.
 _MANYLINUX = tuple(f"manylinux_2_{minor}_x86_64" for minor in range(28, 4, -1)) + (
     "manylinux2014_x86_64", "manylinux2010_x86_64", "manylinux1_x86_64")
-_COMMON = {"python_version": PYTHON_VERSION, "python_full_version": f"{PYTHON_VERSION}.0",
-           "implementation_name": "cpython", "platform_python_implementation": "CPython",
+_COMMON = {"implementation_name": "cpython", "platform_python_implementation": "CPython",
            "extra": ""}
 PLATFORMS = {
     "linux-x64": Platform("linux-x64", _MANYLINUX, {
@@ -72,14 +127,21 @@ PLATFORMS = {
         "platform_machine": "arm64", "os_name": "posix"}),
 }
 
+
+def markers(platform: Platform, python: str) -> dict:
+    """The environment markers of `platform` under CPython `python`."""
+    return {**platform.markers, "python_version": python, "python_full_version": f"{python}.0"}
+
 # Platform tags a package may also use, after the platform's own (which pip prefers). OpenCV
-# 4.11 has no macOS 11 wheel for arm64, only macOS 13: the macOS zip bundles that one, so on
-# macOS 11 and 12 cv2 does not import and the plots and the Kinect Training panel say so.
+# has no macOS 11 wheel for arm64: 4.11 (Blender 4.5-5.0) starts at macOS 13, 5.1 (Blender 5.1+)
+# at macOS 15. The macOS zips bundle those, so on older macOS cv2 does not import and the plots
+# and the Kinect Training panel say so (motionnet_addon/_deps.py OPENCV_MACOS_FOR_NUMPY).
 # numba 0.68 and llvmlite 0.50 have macOS 12+ arm64 wheels only, which the macOS zip bundles:
 # their libraries are built for macOS 12, so on macOS 11 (untested) numba, and with it physics/,
 # may fail to import.
 EXTRA_PIP_PLATFORMS = {
-    "opencv-contrib-python-headless": {"macos-arm64": ("macosx_13_0_arm64",)},
+    "opencv-contrib-python-headless": {"macos-arm64": ("macosx_13_0_arm64", "macosx_14_0_arm64",
+                                                       "macosx_15_0_arm64")},
     "numba": {"macos-arm64": ("macosx_12_0_arm64",)},
     "llvmlite": {"macos-arm64": ("macosx_12_0_arm64",)},
 }
@@ -93,13 +155,12 @@ class WheelError(RuntimeError):
     """A wheel could not be found or downloaded (pip's message included)."""
 
 
-def pins() -> dict[str, str]:
-    """Exact versions by canonical name: requirements.lock, overridden by pyproject.toml."""
+def pins(python: str) -> dict[str, str]:
+    """Exact versions by canonical name for a family: its Python's lock file, overridden by the
+    direct pins of its lines (pyproject.toml with the lock's versions for that Python)."""
     found = {}
-    lock = ROOT / "requirements.lock"
-    lines = lock.read_text().splitlines() if lock.exists() else []
-    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    for line in [*lines, *project["dependencies"]]:
+    entry = next(e for e in pinned_requirements.lines() if e["python"] == python)
+    for line in [*pinned_requirements.lock(python), *pinned_requirements.requirements(entry)]:
         line = line.split("#", 1)[0].strip()
         if "==" in line:
             requirement = Requirement(line)
@@ -114,19 +175,18 @@ def bundled_roots() -> list[Requirement]:
     return [r for r in roots if canonicalize_name(r.name) not in NOT_BUNDLED]
 
 
-def _download(spec: str, platform: Platform, folder: Path) -> Path:
-    """One wheel of `spec` for `platform` in `folder` (cached by an index file there).
-
-    The platform's tags are tried first, then the package's EXTRA_PIP_PLATFORMS."""
+def _download(spec: str, platform: Platform, python: str, folder: Path) -> Path:
+    """One wheel of `spec` for `platform` and CPython `python` in `folder` (cached by an index
+    file there). The platform's tags are tried first, then the package's EXTRA_PIP_PLATFORMS."""
     index_path = folder / "index.json"
     index = json.loads(index_path.read_text()) if index_path.exists() else {}
-    key = f"{platform.name}|{spec}"
+    key = f"{platform.name}|cp{python.replace('.', '')}|{spec}"
     cached = index.get(key)
     if cached and (folder / cached).exists():
         return folder / cached
     with tempfile.TemporaryDirectory(dir=folder) as scratch:
         command = [sys.executable, "-m", "pip", "download", "--quiet", "--no-deps",
-                   "--only-binary=:all:", "--python-version", PYTHON_VERSION,
+                   "--only-binary=:all:", "--python-version", python,
                    "--retries", "2", "--timeout", "15",
                    "--dest", scratch, spec]
         name = canonicalize_name(Requirement(spec).name)
@@ -136,7 +196,7 @@ def _download(spec: str, platform: Platform, folder: Path) -> Path:
         done = subprocess.run(command, capture_output=True, text=True)
         wheels = list(Path(scratch).glob("*.whl"))
         if done.returncode != 0 or len(wheels) != 1:
-            raise WheelError(f"pip download {spec} for {platform.name} failed: "
+            raise WheelError(f"pip download {spec} for {platform.name}, Python {python} failed: "
                              f"{(done.stderr or done.stdout).strip()[-800:]}")
         target = folder / wheels[0].name
         os.replace(wheels[0], target)
@@ -153,51 +213,54 @@ def _requires(wheel: Path) -> list[Requirement]:
             if line.startswith("Requires-Dist:")]
 
 
-def resolve(platform: Platform, folder: Path) -> list[Path]:
-    """The wheels of the bundled closure for `platform`, downloaded into `folder`."""
+def resolve(platform: Platform, folder: Path, python: str) -> list[Path]:
+    """The wheels of the bundled closure for `platform` and CPython `python`, downloaded into
+    `folder`."""
     folder.mkdir(parents=True, exist_ok=True)
-    versions = pins()
+    versions = pins(python)
     todo = bundled_roots()
     seen: set[str] = set()
     wheels = []
     while todo:
         requirement = todo.pop(0)
         name = canonicalize_name(requirement.name)
-        if name in seen or name in NOT_BUNDLED:
+        if name in seen or name in NOT_BUNDLED or name in LEFT_OUT:
             continue
-        if requirement.marker is not None and not requirement.marker.evaluate(platform.markers):
+        if requirement.marker is not None and \
+                not requirement.marker.evaluate(markers(platform, python)):
             continue
         seen.add(name)
         version = versions.get(name)
         spec = f"{name}=={version}" if version else f"{name}{requirement.specifier}"
-        wheel = _download(spec, platform, folder)
+        wheel = _download(spec, platform, python, folder)
         wheels.append(wheel)
         todo += _requires(wheel)
     return sorted(wheels, key=lambda w: w.name)
 
 
-def manifest_lists(platforms: list[str], wheels: list[str]) -> str:
-    """The manifest's generated `platforms` and `wheels` entries."""
-    lines = ["# platforms and wheels: written by `make extension` (tools/build_extension.py)",
-             f"platforms = [{', '.join(json.dumps(p) for p in platforms)}]",
-             "wheels = ["]
+def family_manifest(manifest: str, family: Family, platforms: list[str],
+                    wheels: list[str]) -> str:
+    """The repository's manifest for one family's build: its Blender versions, the platforms
+    and the wheels (the repository's manifest lists none: they differ by family)."""
+    versions = f'blender_version_min = "{family.version_min}"'
+    if family.version_max:
+        versions += f'\nblender_version_max = "{family.version_max}"'
+    manifest, count = re.subn(r'^blender_version_min = "[^"]*"', versions, manifest,
+                              count=1, flags=re.M)
+    if count != 1:
+        raise RuntimeError("blender_manifest.toml has no blender_version_min line")
+    lines = [f"platforms = [{', '.join(json.dumps(p) for p in platforms)}]", "wheels = ["]
     lines += [f'  "./wheels/{name}",' for name in wheels]
-    return "\n".join(lines + ["]"])
+    block = "\n".join(lines + ["]"])
+    manifest, count = re.subn(r"^platforms = \[[^\]]*\]", lambda _: block, manifest,
+                              count=1, flags=re.M)
+    if count != 1:
+        raise RuntimeError("blender_manifest.toml has no platforms line")
+    return manifest
 
 
-_GENERATED = re.compile(r"# platforms and wheels: written by .*?\nwheels = \[.*?\]", re.S)
-
-
-def with_lists(manifest: str, platforms: list[str], wheels: list[str]) -> str:
-    """`manifest` with its generated lists replaced (or added before [permissions])."""
-    block = manifest_lists(platforms, wheels)
-    if _GENERATED.search(manifest):
-        return _GENERATED.sub(lambda _: block, manifest, count=1)
-    return manifest.replace("\n[permissions]", f"\n{block}\n\n[permissions]", 1)
-
-
-def stage(folder: Path, platforms: list[str], wheels: list[Path]) -> Path:
-    """A copy of the extension source with only `wheels` and a manifest for `platforms`."""
+def stage(folder: Path, manifest: str, wheels: list[Path]) -> Path:
+    """A copy of the extension source with only `wheels` and the given manifest."""
     if folder.exists():
         shutil.rmtree(folder)
     ignore = shutil.ignore_patterns(*STAGE_SKIP, "*.pyc")
@@ -212,7 +275,6 @@ def stage(folder: Path, platforms: list[str], wheels: list[Path]) -> Path:
     (folder / "wheels").mkdir(parents=True)
     for wheel in wheels:
         shutil.copy2(wheel, folder / "wheels" / wheel.name)
-    manifest = with_lists(MANIFEST.read_text(), platforms, sorted(w.name for w in wheels))
     (folder / MANIFEST.name).write_text(manifest)
     return folder
 
@@ -232,45 +294,50 @@ def blender_ext_path() -> Path:
     return found[-1]
 
 
-def build(platforms: list[str], wheel_folder: Path, out: Path,
-          update_manifest: bool = False) -> list[Path]:
-    """Resolve, download, stage and build; returns one zip per platform."""
+def build(family: Family, platforms: list[str], wheel_folder: Path, out: Path) -> list[Path]:
+    """Resolve, download, stage and build one family; returns one zip per platform."""
     wheels: dict[str, Path] = {}
     for name in platforms:
-        for wheel in resolve(PLATFORMS[name], wheel_folder):
+        for wheel in resolve(PLATFORMS[name], wheel_folder, family.python):
             wheels[wheel.name] = wheel
-    if update_manifest:
-        text = MANIFEST.read_text()
-        updated = with_lists(text, platforms, sorted(wheels))
-        if updated != text:
-            MANIFEST.write_text(updated)
+    manifest = family_manifest(MANIFEST.read_text(), family, platforms, sorted(wheels))
+    version = tomllib.loads(manifest)["version"]
     out.mkdir(parents=True, exist_ok=True)
+    zips = []
     with tempfile.TemporaryDirectory(dir=out, prefix=".stage-") as scratch:
-        source = stage(Path(scratch) / "motionnet", platforms, list(wheels.values()))
+        source = stage(Path(scratch) / "motionnet", manifest, list(wheels.values()))
+        built = Path(scratch) / "built"
+        built.mkdir()
         done = subprocess.run([sys.executable, str(blender_ext_path()), "build",
-                               "--source-dir", str(source), "--output-dir", str(out),
+                               "--source-dir", str(source), "--output-dir", str(built),
                                "--split-platforms"], capture_output=True, text=True)
         if done.returncode != 0:
             raise RuntimeError(f"blender_ext.py build failed:\n{done.stdout}{done.stderr}")
-    version = tomllib.loads(MANIFEST.read_text())["version"]
-    return [out / f"motionnet-{version}-{name.replace('-', '_')}.zip" for name in platforms]
+        for name in platforms:
+            target = out / family.zip_name(version, name)
+            os.replace(built / f"motionnet-{version}-{name.replace('-', '_')}.zip", target)
+            zips.append(target)
+    return zips
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    pythons = [f.python for f in families()]
+    parser.add_argument("--family", action="append", choices=pythons,
+                        help="the Python of a family (repeat); default: all")
     parser.add_argument("--platform", action="append", choices=sorted(PLATFORMS),
                         help="a Blender platform (repeat); default: all three")
     parser.add_argument("--wheels", type=Path, default=ROOT / "wheels",
                         help="download folder and cache of the wheels (default ./wheels)")
     parser.add_argument("--out", type=Path, default=ROOT / "dist",
                         help="where the zips go (default ./dist)")
-    parser.add_argument("--update-manifest", action="store_true",
-                        help="rewrite the manifest's platforms and wheels lists")
     args = parser.parse_args()
     platforms = args.platform or list(PLATFORMS)
+    zips = []
     try:
-        zips = build(platforms, args.wheels.resolve(), args.out.resolve(),
-                     args.update_manifest)
+        for chosen in families():
+            if args.family is None or chosen.python in args.family:
+                zips += build(chosen, platforms, args.wheels.resolve(), args.out.resolve())
     except (WheelError, RuntimeError, FileNotFoundError) as error:
         sys.exit(f"make extension: {error}")
     for path in zips:

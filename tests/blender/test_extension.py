@@ -1,4 +1,5 @@
-"""The packaged extension: the Linux zip built with Blender's tool installs and works.
+"""The packaged extension: the Linux zip of this Python's Blender lines, built with Blender's tool,
+installs and works under this bpy (each supported line runs this file: `make test-blender`).
 
 The install runs in a fresh Python process: Blender reads BLENDER_USER_RESOURCES when bpy starts,
 and this session already has the repository's own motionnet_addon, node_tree and physics loaded.
@@ -8,8 +9,8 @@ numba (with llvmlite), OpenCV and pyserial are hidden, so they must come from th
 
 from __future__ import annotations
 
+import hashlib
 import json
-import os
 import subprocess
 import sys
 import textwrap
@@ -22,6 +23,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tools"))
 import build_extension  # noqa: E402
+from extension_sandbox import blender_like_site, user_environment  # noqa: E402
 
 WHEEL_CACHE = ROOT / "dist" / "wheel-cache"  # dist/ is ignored; kept between runs
 
@@ -41,10 +43,21 @@ INSTALL_AND_RUN = textwrap.dedent("""
         filepath=sys.argv[2], repo="user_default", enable_on_install=True)
     result["install"] = sorted(status)
     import addon_utils
-    import mujoco
 
     NAME = "bl_ext.user_default.motionnet"
     result["enabled"] = NAME in bpy.context.preferences.addons
+    import bl_ext.user_default.motionnet as package
+    from bl_ext.user_default.motionnet.motionnet_addon import warmup
+
+    result["package_dir"] = package.__path__[0]
+    result["warmup_done"] = warmup.wait(150)
+    state = warmup.STATE
+    result["warmup"] = {"error": state.error, "how": getattr(state.prepared, "how", None),
+                        "cache_path": getattr(state.prepared, "cache_path", None),
+                        "status": warmup.status()}
+    result["kernel_folder"] = bpy.utils.extension_path_user(NAME, path="kernels")
+    import mujoco
+
     result["mujoco_file"] = mujoco.__file__
     import cv2
 
@@ -53,6 +66,8 @@ INSTALL_AND_RUN = textwrap.dedent("""
     import numba
 
     result["numba_file"], result["llvmlite_file"] = numba.__file__, llvmlite.__file__
+    for module in ("glfw", "OpenGL", "mujoco_studio", "websockets"):
+        result[module + "_loaded"] = module in sys.modules  # left out of the zip: not needed
 
     @numba.njit
     def squares(n):
@@ -68,21 +83,18 @@ INSTALL_AND_RUN = textwrap.dedent("""
                                          title="pelvis", x_label="t", y_label="z"),
                          sys.argv[3] + ".png")
     result["plot_shape"] = list(cv2.imread(str(png)).shape)
-    from bl_ext.user_default.motionnet.motionnet_addon.runner import SimulationRunner
 
-    bpy.ops.wm.read_homefile(use_empty=True)
+    # as a new user would: add the humanoid (it comes with the standing controller), simulate
+    result["add"] = sorted(bpy.ops.motionnet.add_humanoid())
     scene = bpy.context.scene
-    scene.render.fps, scene.render.fps_base = 60, 1.0
-    result["add"] = sorted(bpy.ops.motionnet.add_humanoid(new_scene=False))
-    import bl_ext.user_default.motionnet as package
+    result["controller"] = getattr(scene.motionnet.tree, "name", None)
+    result["simulate"] = sorted(bpy.ops.motionnet.simulate(seconds=1.0))
+    result["status"] = scene.motionnet.status
+    character = scene.motionnet.character
+    result["pelvis_z"] = (character.matrix_world @ character.pose.bones["pelvis"].head).z
+    result["export"] = sorted(bpy.ops.motionnet.export_controller(filepath=sys.argv[3]))
     controller = package.__path__[0] + "/controllers/standing.json"
     result["import"] = sorted(bpy.ops.motionnet.import_controller(filepath=controller))
-    runner = SimulationRunner.from_scene(scene)
-    report = runner.run(1.0)
-    runner.finish()
-    result.update(time=report.time, fallen=report.fallen, error=report.error,
-                  pelvis_z=float(runner.sim.body_position("pelvis")[2]))
-    result["export"] = sorted(bpy.ops.motionnet.export_controller(filepath=sys.argv[3]))
 
     cycle = []
     for enable in (False, True):
@@ -96,60 +108,72 @@ INSTALL_AND_RUN = textwrap.dedent("""
 """)
 
 
-def blender_like_site(folder: Path, bundled: list[Path]) -> Path:
-    """A site folder of the venv's packages without those the extension's wheels bring."""
-    hidden = set()
-    for wheel in bundled:
-        with zipfile.ZipFile(wheel) as archive:
-            hidden |= {name.split("/")[0] for name in archive.namelist()}
-    site_packages = Path(next(p for p in sys.path if p.endswith("site-packages")))
-    folder.mkdir()
-    for entry in site_packages.iterdir():
-        if entry.name not in hidden and not entry.name.endswith(".pth"):
-            (folder / entry.name).symlink_to(entry)
-    return folder
+def family() -> build_extension.Family:
+    """The extension family of the Python running the tests (its Blender lines' zip)."""
+    return build_extension.family(f"{sys.version_info.major}.{sys.version_info.minor}")
 
 
-def test_linux_zip_installs_enables_simulates_and_reregisters(tmp_path):
+def files_of(folder: Path) -> dict[str, str]:
+    """Relative path -> sha256 of every file under `folder`, less the bytecode that Python's
+    import system writes into every add-on's `__pycache__` (numba's files there would count)."""
+    found = {}
+    for path in sorted(folder.rglob("*")):
+        if path.is_dir() or (path.parent.name == "__pycache__" and path.suffix == ".pyc"):
+            continue
+        found[path.relative_to(folder).as_posix()] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return found
+
+
+def test_linux_zip_installs_enables_simulates_and_writes_only_its_user_folder(tmp_path):
+    """The Linux zip of this Python's Blender lines, from the zip alone in a fresh user folder:
+    installs, enables, warms up in the background, adds the humanoid and simulates one second;
+    the compiled kernel is cached under the extension's user folder and the installed add-on's
+    folder holds exactly the zip's files afterwards."""
     linux = build_extension.PLATFORMS["linux-x64"]
+    line = family()
     try:
-        wheels = build_extension.resolve(linux, WHEEL_CACHE)
+        wheels = build_extension.resolve(linux, WHEEL_CACHE, line.python)
     except build_extension.WheelError as error:
         pytest.skip(f"the Linux wheels cannot be downloaded (no package registry?): {error}")
-    # the manifest lists exactly these wheels for Linux, and nothing Blender ships
-    manifest = tomllib.loads((ROOT / "blender_manifest.toml").read_text())
-    assert set(manifest["platforms"]) == {"linux-x64", "windows-x64", "macos-arm64"}
-    listed = {Path(w).name for w in manifest["wheels"]}
-    linux_listed = {w for w in listed if "x86_64" in w or w.endswith("-any.whl")}
-    assert linux_listed == {w.name for w in wheels}
-    assert not any(w.startswith(("numpy", "bpy")) for w in listed)
-    bundled = [w.split("-")[0] for w in listed]
-    assert {"mujoco_core", "pyserial"} <= set(bundled)
-    for name in ("opencv_contrib_python_headless", "numba", "llvmlite"):
-        assert bundled.count(name) == 3, name  # one per platform
+    names = {w.name for w in wheels}
+    bundled = {w.split("-")[0] for w in names}
+    assert {"mujoco", "mujoco_core", "numba", "llvmlite", "opencv_contrib_python_headless",
+            "pyserial"} <= bundled
+    assert not bundled & {"numpy", "bpy", "glfw", "pyopengl", "PyOpenGL", "mujoco_studio",
+                          "mujoco_studio_wasm", "websockets"}
+    tag = f"cp{sys.version_info.major}{sys.version_info.minor}"
+    for name in names:  # compiled wheels for this Python only (OpenCV's are abi3)
+        python_tag = name.split("-")[-3]
+        assert python_tag in (tag, "cp37", "py3", "py2.py3"), name
 
-    (zip_path,) = build_extension.build(["linux-x64"], WHEEL_CACHE, tmp_path / "dist")
-    assert zip_path.name == "motionnet-0.1.0-linux_x64.zip"
-    names = zipfile.ZipFile(zip_path).namelist()
-    tops = {name.split("/")[0] for name in names}
+    (zip_path,) = build_extension.build(line, ["linux-x64"], WHEEL_CACHE, tmp_path / "dist")
+    assert zip_path.name == f"motionnet-0.1.0-{line.name}-linux_x64.zip"
+    with zipfile.ZipFile(zip_path) as archive:
+        entries = {info.filename: hashlib.sha256(archive.read(info)).hexdigest()
+                   for info in archive.infolist() if not info.is_dir()}
+        manifest = tomllib.loads(archive.read("blender_manifest.toml").decode())
+    tops = {name.split("/")[0] for name in entries}
     assert {"__init__.py", "blender_manifest.toml", "motionnet_addon", "node_tree", "physics",
             "controllers", "wheels"} <= tops
     assert not tops & {"tests", "bench", "tools", ".venv", "dist", "Makefile", "pyproject.toml"}
-    assert not any("__pycache__" in name or name.endswith(".pyc") for name in names)
-    assert sorted(n for n in names if n.startswith("wheels/")) == \
-        sorted(f"wheels/{w.name}" for w in wheels)
+    assert not any("__pycache__" in name or name.endswith(".pyc") for name in entries)
+    assert sorted(n for n in entries if n.startswith("wheels/")) == \
+        sorted(f"wheels/{name}" for name in names)
+    assert manifest["platforms"] == ["linux-x64"]
+    assert manifest["blender_version_min"] == line.version_min
+    assert manifest.get("blender_version_max") == line.version_max
+    import bpy
+
+    version = ".".join(map(str, bpy.app.version[:2]))
+    assert version in line.blenders  # this Blender is one the zip says it serves
 
     site = blender_like_site(tmp_path / "site", wheels)
     resources = tmp_path / "blender_user"
     exported = tmp_path / "exported.json"
-    # no NUMBA_* settings of this session (cache folder, disabled JIT): numba caches as in a
-    # user's Blender, in the installed extension's __pycache__ (here under tmp_path)
-    env = {key: value for key, value in os.environ.items() if not key.startswith("NUMBA_")}
-    env.update(BLENDER_USER_RESOURCES=str(resources), PYTHONNOUSERSITE="1")
-    env.pop("PYTHONPATH", None)
     done = subprocess.run([sys.executable, "-S", "-c", INSTALL_AND_RUN, str(site),
-                           str(zip_path), str(exported)], cwd=tmp_path, env=env,
-                          capture_output=True, text=True, timeout=120)
+                           str(zip_path), str(exported)], cwd=tmp_path,
+                          env=user_environment(resources),
+                          capture_output=True, text=True, timeout=300)
     lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
     assert done.returncode == 0 and lines, done.stdout[-2000:] + done.stderr[-4000:]
     result = json.loads(lines[-1][len("RESULT "):])
@@ -158,16 +182,28 @@ def test_linux_zip_installs_enables_simulates_and_reregisters(tmp_path):
     assert result["cv2_before"] is False  # and OpenCV
     assert result["numba_before"] is False and result["llvmlite_before"] is False  # and numba
     assert result["install"] == ["FINISHED"] and result["enabled"]
-    assert Path(result["mujoco_file"]).is_relative_to(resources)
-    assert Path(result["cv2_file"]).is_relative_to(resources)
-    assert Path(result["numba_file"]).is_relative_to(resources)
-    assert Path(result["llvmlite_file"]).is_relative_to(resources)
+    for module in ("mujoco", "cv2", "numba", "llvmlite"):
+        assert Path(result[module + "_file"]).is_relative_to(resources), module
+    for module in ("glfw", "OpenGL", "mujoco_studio", "websockets"):
+        assert result[module + "_loaded"] is False, module
     assert result["jit_squares"] == 285
     assert result["plot_shape"] == [400, 640, 3]  # plots.py draws with the bundled cv2
-    assert result["add"] == ["FINISHED"] and result["import"] == ["FINISHED"]
-    assert result["time"] == pytest.approx(1.0) and not result["error"]
-    assert not result["fallen"] and result["pelvis_z"] > 0.7
-    assert result["export"] == ["FINISHED"]
+
+    # the background warm-up compiled the kernel (empty cache) into the user folder
+    assert result["warmup_done"], result["warmup"]
+    assert result["warmup"]["error"] == "" and result["warmup"]["how"] == "compiled"
+    kernel_folder = Path(result["kernel_folder"])
+    assert kernel_folder.is_relative_to(resources / "extensions")
+    assert Path(result["warmup"]["cache_path"]).is_relative_to(kernel_folder)
+    cached = [p.name for p in kernel_folder.rglob("*") if p.suffix in (".nbi", ".nbc")]
+    assert any(name.startswith("step_kernel.control_step") for name in cached), cached
+    assert result["warmup"]["status"].startswith("Physics step: compiled in the background")
+
+    assert result["add"] == ["FINISHED"] and result["controller"]  # the standing controller
+    assert result["simulate"] == ["FINISHED"], result["status"]
+    assert "t =   1.00 s" in result["status"] and "standing" in result["status"], result["status"]
+    assert result["pelvis_z"] > 0.7  # standing after a second, its pose written to the bones
+    assert result["export"] == ["FINISHED"] and result["import"] == ["FINISHED"]
     shipped = json.loads((ROOT / "controllers" / "standing.json").read_text())
     # the exported nodes are the shipped ones, plus where the import placed them in the editor
     nodes = [{k: v for k, v in node.items() if k != "location"}
@@ -176,9 +212,39 @@ def test_linux_zip_installs_enables_simulates_and_reregisters(tmp_path):
     assert result["cycle"] == [[False, False, False], [True, True, True]]
     assert result["add_again"] == ["FINISHED"]  # registered again, the operators work
 
+    # nothing was written into the installed add-on: its folder holds exactly the zip's files
+    installed = Path(result["package_dir"])
+    assert installed.is_relative_to(resources)
+    assert files_of(installed) == entries
+
+
+def test_every_platform_bundles_the_mujoco_that_imports_without_its_viewer():
+    """The wheels left out (MuJoCo's viewer and studio) are proven unneeded by the Linux zip's
+    import above; on Windows and macOS the same mujoco package imports, because each
+    platform's mujoco-core wheel carries the same mujoco/__init__.py (and nothing of ours
+    imports them)."""
+    line = family()
+    inits = {}
+    versions = build_extension.pins(line.python)
+    for name, platform in build_extension.PLATFORMS.items():
+        try:
+            wheel = build_extension._download(f"mujoco-core=={versions['mujoco-core']}",
+                                              platform, line.python, WHEEL_CACHE)
+        except build_extension.WheelError as error:
+            pytest.skip(f"the wheels cannot be downloaded (no package registry?): {error}")
+        with zipfile.ZipFile(wheel) as archive:
+            inits[name] = archive.read("mujoco/__init__.py")
+    assert inits["windows-x64"] == inits["linux-x64"] == inits["macos-arm64"]
+    assert b"import glfw" not in inits["linux-x64"]
+    for folder in ("motionnet_addon", "physics", "node_tree", "robot", "handnet"):
+        for path in (ROOT / folder).rglob("*.py"):
+            text = path.read_text()
+            for module in ("glfw", "OpenGL", "mujoco.viewer", "mujoco_studio", "websockets"):
+                assert f"import {module}" not in text, (path, module)
+
 
 def test_without_opencv_plots_raise_a_typed_error_naming_the_fix():
-    """Where the bundled cv2 cannot run (macOS 11 and 12: OpenCV 4.11 has macOS 13+ wheels
+    """Where the bundled cv2 cannot run (older macOS: OpenCV has macOS 13+ or 15+ wheels
     only) or the add-on runs from source without it, a plot fails with OpenCVMissingError,
     an OSError the Search and Robot operators report, not an ImportError traceback."""
     code = textwrap.dedent("""
@@ -196,4 +262,16 @@ def test_without_opencv_plots_raise_a_typed_error_naming_the_fix():
     assert done.returncode == 0, done.stderr[-2000:]
     (line,) = [line for line in done.stdout.splitlines() if line.startswith("ERROR:")]
     assert line.startswith("ERROR: OpenCVMissingError the plots need OpenCV (cv2)")
-    assert "pip install opencv-contrib-python-headless==4.11.0.86" in line
+    pinned = build_extension.pins(family().python)["opencv-contrib-python-headless"]
+    assert f"pip install opencv-contrib-python-headless=={pinned}" in line
+
+
+def test_the_opencv_install_hint_names_each_familys_pinned_opencv():
+    """The hint of plots.py and the Kinect panel names the OpenCV whose wheels fit Blender's
+    numpy: the one each family pins."""
+    from motionnet_addon import _deps
+
+    for line in build_extension.families():
+        versions = build_extension.pins(line.python)
+        major = int(versions["numpy"].split(".")[0])
+        assert _deps.OPENCV_FOR_NUMPY[major] == versions["opencv-contrib-python-headless"]

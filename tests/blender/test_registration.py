@@ -40,18 +40,39 @@ def test_operator_and_class_names_follow_the_conventions():
             assert cls.__name__.startswith("MOTIONNET_PT_")
 
 
-def test_enabling_imports_no_physics():
-    """Heavy imports (MuJoCo, physics) wait for execute(); enabling defines classes only."""
+def test_enabling_imports_no_physics_and_warms_up_in_the_background():
+    """Enabling defines classes only: MuJoCo, numba and physics are imported by the warm-up
+    thread, never by the thread that enables, and the warm-up leaves the kernel compiled."""
     code = textwrap.dedent("""
-        import sys
+        import sys, threading
+
+        HEAVY = ("mujoco", "numba", "physics")
+        seen = []
+
+        class Recorder:  # sees every import first, finds nothing itself
+            @staticmethod
+            def find_spec(name, path=None, target=None):
+                if name.split(".")[0] in HEAVY:
+                    seen.append((threading.current_thread().name, name))
+                return None
+
+        sys.meta_path.insert(0, Recorder)
         import motionnet_addon
         motionnet_addon.register()
-        heavy = sorted(m for m in sys.modules if m == "mujoco" or m.startswith("physics"))
-        print(heavy)
+        from motionnet_addon import warmup
+        print("waited", warmup.wait(120))
+        from physics import step_kernel
+        print("ready", step_kernel.ready(), warmup.STATE.prepared.how, warmup.STATE.error)
+        print("threads", sorted({thread for thread, _ in seen}))
+        print("count", len(seen))
     """)
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
-                         check=True).stdout
-    assert out.strip().splitlines()[-1] == "[]"
+                         check=True).stdout.splitlines()
+    assert "waited True" in out
+    ready = next(line for line in out if line.startswith("ready")).split()
+    assert ready[1] == "True" and ready[2] in ("compiled", "loaded")
+    assert "threads ['motionnet-warm-up']" in out  # no heavy import on the enabling thread
+    assert int(next(line for line in out if line.startswith("count")).split()[1]) > 20
 
 
 def test_works_as_an_extension_package(tmp_path):
@@ -78,8 +99,10 @@ def test_works_as_an_extension_package(tmp_path):
     result = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
                             text=True)
     assert result.returncode == 0, result.stderr[-2000:]
-    lines = [line for line in result.stdout.splitlines() if not line.startswith("Info:")]
-    package, node_tree_file = lines[-2].split()
+    # Blender's own lines (Info:, and a warning for the standing controller's tree while its
+    # class is unregistered) between ours
+    lines = result.stdout.splitlines()
+    package, node_tree_file = next(line for line in lines if line.startswith("bl_ext")).split()
     assert package == "bl_ext_test.motionnet"
     assert Path(node_tree_file) == ROOT / "node_tree" / "__init__.py"
     assert lines[-1] == "ok 15"

@@ -307,3 +307,27 @@ def test_a_dask_scheduler_runs_the_same_rollouts(spec_file, reference, empty_fil
         _settings(spec_file, tmp_path, scheduler=cluster.scheduler_address, budget=4)
         assert bpy.ops.motionnet.search() == {"FINISHED"}
     assert same(Archive.read(tmp_path / "archive.jsonl"), reference["records"][:4])
+
+
+def test_a_scheduler_on_another_machine_waits_for_online_access(spec_file, empty_file,
+                                                                  tmp_path) -> None:
+    """Blender's rule: with online access off (as here) the search refuses a remote scheduler
+    before contacting it, and writes nothing; a scheduler on this machine needs no permission
+    (the Dask test above)."""
+    from motionnet_addon import online
+
+    assert bpy.app.online_access is False
+    folder = tmp_path / "remote"
+    settings = _settings(spec_file, folder, scheduler="tcp://10.20.30.40:8786")
+    with pytest.raises(RuntimeError, match="online access is off"):  # the operator's report
+        bpy.ops.motionnet.search()
+    assert "online access is off" in settings.spec_error
+    assert "10.20.30.40" in settings.spec_error
+    assert not folder.exists() or not any(folder.iterdir())
+    for address, remote in (("tcp://127.0.0.1:8786", False), ("localhost:8786", False),
+                            ("tcp://[::1]:8786", False), ("inproc://x", False),
+                            ("/dev/ttyUSB0", False), ("COM3", False),
+                            ("tcp://10.20.30.40:8786", True), ("host:8786", True),
+                            ("socket://robot.local:5000", True), ("rfc2217://[fe80::1]:2217", True)):
+        assert online.is_remote(address) is remote, address
+    assert online.offline_refusal("tcp://127.0.0.1:8786") == ""

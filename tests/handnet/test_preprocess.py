@@ -79,7 +79,7 @@ def test_values_rise_towards_the_camera() -> None:
 def test_fit_to_square_preserves_aspect() -> None:
     out = fit_to_square(np.ones((40, 20), np.float32), 32)
     rows, cols = np.nonzero(out)
-    assert (rows.ptp() + 1, cols.ptp() + 1) == (32, 16)
+    assert (np.ptp(rows) + 1, np.ptp(cols) + 1) == (32, 16)
     assert cols.min() == 8  # centred
 
 

@@ -73,7 +73,7 @@ def test_network_images_keep_the_hand_aspect(results) -> None:
         assert image.shape == (32, 32) and image.dtype == np.float32
         assert 0.0 <= image.min() and image.max() <= 1.0
         rows, cols = np.nonzero(image > 0)
-        height, width = rows.ptp() + 1, cols.ptp() + 1
+        height, width = np.ptp(rows) + 1, np.ptp(cols) + 1
         assert max(height, width) >= 31  # scaled to fit ...
         crop_h, crop_w = hand.crop.shape
         assert height / width == pytest.approx(crop_h / crop_w, rel=0.15)  # ... keeping aspect

@@ -11,11 +11,11 @@ The first Simulate after installing, with the Linux zip of this Python's Blender
 from the zip alone into a fresh user folder (tools/extension_sandbox.py), each in a new process:
 - `first_simulate_cold_s`: install and enable, then Simulate at once, with an empty kernel cache:
   the seconds from the operator's call to the end of its first tick (one tick, 1/60 s), which
-  include waiting for the background warm-up to compile the kernel (`cold_warmup` says how it
-  was prepared);
+  include waiting for the background warm-up process to compile the kernel (`cold_warmup` says
+  what it did);
 - `enable_s`: enabling the installed extension in a new process (imports, classes, starting the
   warm-up), then `first_simulate_s`: Simulate to its first tick after the warm-up is done
-  (`warm_warmup` says it loaded the cache); at most 1.
+  (`warm_warmup` says it found the kernel in the cache); at most 1.
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ FIRST_SIMULATE = textwrap.dedent("""
     status = bpy.ops.motionnet.simulate(seconds=1.0 / 60.0)
     result["first_simulate_s"] = time.perf_counter() - began
     result["status"] = sorted(status)
-    result["warmup"] = warmup.STATE.prepared.how if warmup.STATE.prepared else warmup.STATE.error
+    result["warmup"] = warmup.status()
     print("RESULT " + json.dumps(result))
 """)
 

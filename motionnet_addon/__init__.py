@@ -1,8 +1,8 @@
 """The Blender layer of MotionNet: the only package that imports bpy.
 
 It converts and displays; physics and graph evaluation happen in the pure packages. Enabling the
-add-on only defines classes and starts the background warm-up (warmup.py), which imports MuJoCo
-and prepares the compiled physics step on a thread; the operators import what they need inside.
+add-on only defines classes and starts the background warm-up (warmup.py), a process that
+compiles the physics step into its cache; the operators import what they need inside.
 """
 
 from __future__ import annotations
@@ -63,13 +63,14 @@ def register() -> None:
         hook = getattr(module, "register", None)
         if hook is not None:
             hook()
-    warmup.start()  # MuJoCo and the compiled physics step, in the background
+    warmup.start()  # the compiled physics step, in a background process
     _unregister_at_exit_on_bpy_4(bpy)
 
 
 def unregister() -> None:
     import bpy
 
+    warmup.stop()
     for module in reversed(MODULES):
         hook = getattr(module, "unregister", None)
         if hook is not None:

@@ -49,29 +49,29 @@ def make_runner(operator, context, write_pose: bool = True):
 
 def _prepare_step_kernel(operator, context) -> None:
     """The controller's compiled step (physics/step_kernel.py), ready before the run starts.
-    The add-on prepares it in the background once enabled (warmup.py); a run started before that
-    is done waits for it under the wait cursor, and the first run says once what happened
-    (compiled, with its time, or loaded from the cache)."""
+    The add-on compiles it in the background once enabled (warmup.py); a run started before
+    that is done waits for it under the wait cursor, and the first run says once what happened
+    (compiled, with its time, or found in the cache)."""
     from physics import step_kernel
 
     from . import warmup
 
     state = warmup.STATE
     manager = context.window_manager
-    if state.thread is not None and not state.done.is_set():
+    if state.running:
         manager.progress_begin(0, 1)
         try:
             warmup.wait()
         finally:
             manager.progress_end()
-    if state.done.is_set() and not state.told:
+    if (state.prepared is not None or state.error) and not state.told:
         state.told = True
         if state.error:
             operator.report({"WARNING"}, "MotionNet: preparing the physics step in the "
                                          f"background failed ({state.error}); trying now")
         else:
             operator.report({"INFO"}, "MotionNet: physics step "
-                                      + warmup.describe(state.prepared, background=True))
+                                      + warmup.describe_background())
     if step_kernel.ready():
         return
     manager.progress_begin(0, 1)
@@ -79,8 +79,7 @@ def _prepare_step_kernel(operator, context) -> None:
         prepared = step_kernel.prepare()
     finally:
         manager.progress_end()
-    operator.report({"INFO"}, "MotionNet: physics step "
-                              + warmup.describe(prepared, background=False))
+    operator.report({"INFO"}, "MotionNet: physics step " + warmup.describe(prepared))
 
 
 class MOTIONNET_OT_simulate(bpy.types.Operator):

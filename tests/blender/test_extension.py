@@ -50,11 +50,11 @@ INSTALL_AND_RUN = textwrap.dedent("""
     from bl_ext.user_default.motionnet.motionnet_addon import warmup
 
     result["package_dir"] = package.__path__[0]
+    result["warmup_running"] = warmup.STATE.running  # compiling in another process
     result["warmup_done"] = warmup.wait(150)
     state = warmup.STATE
-    result["warmup"] = {"error": state.error, "how": getattr(state.prepared, "how", None),
-                        "cache_path": getattr(state.prepared, "cache_path", None),
-                        "status": warmup.status()}
+    result["warmup"] = {"error": state.error, "background": state.background,
+                        "here": getattr(state.prepared, "how", None), "status": warmup.status()}
     result["kernel_folder"] = bpy.utils.extension_path_user(NAME, path="kernels")
     import mujoco
 
@@ -189,15 +189,19 @@ def test_linux_zip_installs_enables_simulates_and_writes_only_its_user_folder(tm
     assert result["jit_squares"] == 285
     assert result["plot_shape"] == [400, 640, 3]  # plots.py draws with the bundled cv2
 
-    # the background warm-up compiled the kernel (empty cache) into the user folder
-    assert result["warmup_done"], result["warmup"]
-    assert result["warmup"]["error"] == "" and result["warmup"]["how"] == "compiled"
+    # the warm-up process compiled the kernel (empty cache) into the user folder, then
+    # Blender loaded it from there
+    assert result["warmup_running"] and result["warmup_done"], result["warmup"]
+    assert result["warmup"]["error"] == "", result["warmup"]
+    background = result["warmup"]["background"]
+    assert background["how"] == "compiled" and result["warmup"]["here"] == "loaded"
     kernel_folder = Path(result["kernel_folder"])
     assert kernel_folder.is_relative_to(resources / "extensions")
-    assert Path(result["warmup"]["cache_path"]).is_relative_to(kernel_folder)
+    assert Path(background["cache_path"]).is_relative_to(kernel_folder)
     cached = [p.name for p in kernel_folder.rglob("*") if p.suffix in (".nbi", ".nbc")]
     assert any(name.startswith("step_kernel.control_step") for name in cached), cached
     assert result["warmup"]["status"].startswith("Physics step: compiled in the background")
+    assert "then loaded in" in result["warmup"]["status"]
 
     assert result["add"] == ["FINISHED"] and result["controller"]  # the standing controller
     assert result["simulate"] == ["FINISHED"], result["status"]

@@ -40,39 +40,34 @@ def test_operator_and_class_names_follow_the_conventions():
             assert cls.__name__.startswith("MOTIONNET_PT_")
 
 
-def test_enabling_imports_no_physics_and_warms_up_in_the_background():
-    """Enabling defines classes only: MuJoCo, numba and physics are imported by the warm-up
-    thread, never by the thread that enables, and the warm-up leaves the kernel compiled."""
+def test_enabling_imports_no_physics_and_compiles_in_another_process():
+    """Enabling defines classes and starts the warm-up process: MuJoCo, numba and the physics
+    modules are not imported here until the warm-up is done, which then loads the kernel that
+    the other process put in the cache."""
     code = textwrap.dedent("""
-        import sys, threading
-
-        HEAVY = ("mujoco", "numba", "physics")
-        seen = []
-
-        class Recorder:  # sees every import first, finds nothing itself
-            @staticmethod
-            def find_spec(name, path=None, target=None):
-                if name.split(".")[0] in HEAVY:
-                    seen.append((threading.current_thread().name, name))
-                return None
-
-        sys.meta_path.insert(0, Recorder)
+        import sys
         import motionnet_addon
         motionnet_addon.register()
+        heavy = sorted(m for m in sys.modules if m.split(".")[0] in ("mujoco", "numba")
+                       or m.startswith("physics."))
+        print("heavy", heavy)
         from motionnet_addon import warmup
-        print("waited", warmup.wait(120))
+        print("running", warmup.STATE.running, warmup.STATE.process.pid)
+        print("waited", warmup.wait(300), repr(warmup.STATE.error))
         from physics import step_kernel
-        print("ready", step_kernel.ready(), warmup.STATE.prepared.how, warmup.STATE.error)
-        print("threads", sorted({thread for thread, _ in seen}))
-        print("count", len(seen))
+        print("ready", step_kernel.ready(), warmup.STATE.background["how"],
+              warmup.STATE.prepared.how)
+        print("status", warmup.status())
     """)
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                          check=True).stdout.splitlines()
-    assert "waited True" in out
+    assert "heavy ['physics.kernel_cache']" in out  # a tiny module, no numba
+    assert any(line.startswith("running True") for line in out)
+    assert "waited True ''" in out
     ready = next(line for line in out if line.startswith("ready")).split()
-    assert ready[1] == "True" and ready[2] in ("compiled", "loaded")
-    assert "threads ['motionnet-warm-up']" in out  # no heavy import on the enabling thread
-    assert int(next(line for line in out if line.startswith("count")).split()[1]) > 20
+    assert ready[1] == "True" and ready[2] in ("compiled", "loaded") and ready[3] == "loaded"
+    status = next(line for line in out if line.startswith("status"))
+    assert ", then loaded in" in status
 
 
 def test_works_as_an_extension_package(tmp_path):

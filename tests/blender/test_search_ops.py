@@ -328,6 +328,7 @@ def test_a_scheduler_on_another_machine_waits_for_online_access(spec_file, empty
                             ("tcp://[::1]:8786", False), ("inproc://x", False),
                             ("/dev/ttyUSB0", False), ("COM3", False),
                             ("tcp://10.20.30.40:8786", True), ("host:8786", True),
-                            ("socket://robot.local:5000", True), ("rfc2217://[fe80::1]:2217", True)):
+                            ("socket://robot.local:5000", True),
+                            ("rfc2217://[fe80::1]:2217", True)):
         assert online.is_remote(address) is remote, address
     assert online.offline_refusal("tcp://127.0.0.1:8786") == ""

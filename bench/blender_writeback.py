@@ -55,8 +55,8 @@ WHEEL_CACHE = ROOT / "dist" / "wheel-cache"
 FIRST_SIMULATE = textwrap.dedent("""
     import json, sys, time
     sys.path[:0] = [sys.argv[1]]
-    import addon_utils
     import bpy
+    import addon_utils
 
     NAME = "bl_ext.user_default.motionnet"
     result = {}

@@ -7,12 +7,17 @@ carries the output vector as red pixels (red = 255 x target), above the grey dep
 from __future__ import annotations
 
 import json
+import zipfile
+import zlib
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
 import numpy as np
+
+from node_tree.atomic_file import atomic_writer
+from node_tree.text import excerpt
 
 from .camera import DepthFrame
 from .errors import DatasetFormatError, SegmentationError
@@ -21,6 +26,8 @@ from .preprocess import CaptureVolume, PreprocessConfig, follow, locate_hand, pr
 
 FORMAT = "motionnet.handnet.dataset"
 VERSION = 1
+# what np.load and reading its members raise for a file that is not a whole npz
+NPZ_ERRORS = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error)
 
 
 @dataclass
@@ -38,8 +45,12 @@ class Dataset:
     glove: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        self.images = np.asarray(self.images, dtype=np.float32)
-        self.progress = np.asarray(self.progress, dtype=np.float64)
+        self.images = _numbers(self.images, "images", np.float32)
+        self.progress = _numbers(self.progress, "progress", np.float64)
+        if isinstance(self.classes, bool) or not isinstance(self.classes, int | np.integer):
+            raise DatasetFormatError(f"classes must be an integer, got {excerpt(self.classes)}")
+        if not isinstance(self.meta, dict):
+            raise DatasetFormatError(f"meta must be an object, got {excerpt(self.meta)}")
         if self.images.ndim != 3 or self.images.shape[1] != self.images.shape[2]:
             raise DatasetFormatError(f"images must be (n, N, N), got {self.images.shape}")
         if self.progress.shape != (len(self.images),):
@@ -48,10 +59,17 @@ class Dataset:
         if self.classes < 1:
             raise DatasetFormatError(f"classes must be at least 1, got {self.classes}")
         if self.glove is not None:
-            self.glove = np.asarray(self.glove, dtype=np.float64)
+            self.glove = _numbers(self.glove, "glove", np.float64)
             if self.glove.ndim != 2 or len(self.glove) != len(self.images):
                 raise DatasetFormatError(f"glove readings must be ({len(self.images)}, joints), "
                                          f"got {self.glove.shape}")
+        # a NaN label has no class (an IndexError in training), a NaN pixel poisons the network
+        for name in ("images", "progress"):
+            bad = np.flatnonzero(~np.isfinite(getattr(self, name).reshape(len(self), -1))
+                                 .all(axis=1)) if len(self) else ()
+            if len(bad):
+                raise DatasetFormatError(f"{name} of image {bad[0]} is not finite "
+                                         f"({len(bad)} images in all)")
 
     def __len__(self) -> int:
         return len(self.images)
@@ -91,34 +109,27 @@ class Dataset:
         arrays = {"images": self.images, "progress": self.progress}
         if self.glove is not None:
             arrays["glove"] = self.glove
-        with path.open("wb") as handle:
+        with atomic_writer(path, "wb") as handle:  # a failed or killed save keeps the old file
             np.savez_compressed(handle, header=np.array(json.dumps(header)), **arrays)
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> Dataset:
-        """Read a file written by `save`; DatasetFormatError says which field is wrong."""
+        """Read a file written by `save`; DatasetFormatError says which file and field is
+        wrong (a damaged zip, a header field missing or of the wrong type, NaN labels)."""
         path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {key: data[key] for key in data.files}
-        except (OSError, ValueError) as error:
-            raise DatasetFormatError(f"'{path}' is not a data set file: {error}") from None
+        arrays = read_npz(path, DatasetFormatError, "data set")
         missing = [k for k in ("header", "images", "progress") if k not in arrays]
         if missing:
             raise DatasetFormatError(f"'{path}': missing {missing}")
-        try:
-            header = json.loads(str(arrays["header"]))
-        except json.JSONDecodeError as error:
-            raise DatasetFormatError(f"'{path}': header is not JSON ({error})") from None
-        if header.get("format") != FORMAT:
-            raise DatasetFormatError(f"'{path}': format is {header.get('format')!r}, expected "
-                                     f"{FORMAT!r}")
-        if header.get("version", 0) > VERSION:
-            raise DatasetFormatError(f"'{path}': version {header['version']} is newer than "
-                                     f"{VERSION}")
+        header = read_header(path, arrays["header"], FORMAT, VERSION, DatasetFormatError)
+        n, size, classes = (header_integer(path, header, key, minimum, DatasetFormatError)
+                            for key, minimum in (("count", 0), ("image_size", 1),
+                                                 ("classes", 1)))
+        if not isinstance(header.get("meta", {}), dict):
+            raise DatasetFormatError(f"'{path}': header.meta must be an object, got "
+                                     f"{excerpt(header['meta'])}")
         images, progress = arrays["images"], arrays["progress"]
-        n, size = header["count"], header["image_size"]
         if images.shape != (n, size, size):
             raise DatasetFormatError(f"'{path}': images are {images.shape}, header says "
                                      f"({n}, {size}, {size})")
@@ -128,7 +139,68 @@ class Dataset:
         glove = arrays.get("glove")
         if glove is not None and (glove.ndim != 2 or len(glove) != n):
             raise DatasetFormatError(f"'{path}': glove is {glove.shape}, header says {n} images")
-        return cls(images, progress, int(header["classes"]), header.get("meta", {}), glove)
+        try:
+            return cls(images, progress, classes, header.get("meta", {}), glove)
+        except DatasetFormatError as error:
+            raise DatasetFormatError(f"'{path}': {error}") from None
+
+
+def _numbers(values: object, name: str, dtype: type) -> np.ndarray:
+    """`values` as a float array; text, objects or complex numbers are a DatasetFormatError."""
+    array = np.asarray(values)
+    if array.dtype.kind not in "biuf":
+        raise DatasetFormatError(f"{name} must be numbers, got an array of {array.dtype}")
+    return array.astype(dtype, copy=False)
+
+
+def read_npz(path: Path, error_type: type[Exception], what: str) -> dict[str, np.ndarray]:
+    """Every array of an npz file; a file that is missing, not a zip, cut short or damaged is
+    `error_type` naming the file."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if not hasattr(data, "files"):
+                raise error_type(f"'{path}' is not a {what} file: one array, not an npz")
+            return {key: data[key] for key in data.files}
+    except NPZ_ERRORS as error:
+        raise error_type(f"'{path}' is not a {what} file: {type(error).__name__}: "
+                         f"{excerpt(str(error))}") from None
+
+
+def read_header(path: Path, array: np.ndarray, format_name: str, version: int,
+                error_type: type[Exception]) -> dict:
+    """The JSON header of an npz file, checked for format and version."""
+    if array.dtype.kind != "U" or array.ndim != 0:
+        raise error_type(f"'{path}': header must be one JSON string, got an array of "
+                         f"{array.dtype} {array.shape}")
+    try:
+        header = json.loads(str(array))
+    except RecursionError:
+        raise error_type(f"'{path}': header is nested too deeply") from None
+    except ValueError as error:  # not JSON, or an integer of too many digits
+        raise error_type(f"'{path}': header is not JSON ({excerpt(str(error))})") from None
+    if not isinstance(header, dict):
+        raise error_type(f"'{path}': header must be a JSON object, got {excerpt(header)}")
+    if header.get("format") != format_name:
+        raise error_type(f"'{path}': header.format is {excerpt(header.get('format'))}, "
+                         f"expected {format_name!r}")
+    found = header.get("version", 0)
+    if isinstance(found, bool) or not isinstance(found, int):
+        raise error_type(f"'{path}': header.version must be an integer, got {excerpt(found)}")
+    if found > version:
+        raise error_type(f"'{path}': header.version {found} is newer than {version}")
+    return header
+
+
+def header_integer(path: Path, header: dict, key: str, minimum: int,
+                   error_type: type[Exception]) -> int:
+    """A required integer field of a header."""
+    if key not in header:
+        raise error_type(f"'{path}': header.{key} is missing")
+    value = header[key]
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise error_type(f"'{path}': header.{key} must be an integer of at least {minimum}, "
+                         f"got {excerpt(value)}")
+    return value
 
 
 def write_thesis_images(dataset: Dataset, folder: str | Path, encoding: str = "one_hot"

@@ -12,6 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
+from node_tree.atomic_file import atomic_writer
+from node_tree.text import excerpt
+
+from .dataset import header_integer, read_header, read_npz
 from .errors import ModelFormatError, ModelShapeError
 from .perlin import perlin_weights
 
@@ -92,7 +96,7 @@ class TwoLayerPerceptron:
         header = {"format": FORMAT, "version": VERSION, "inputs": self.inputs,
                   "hidden": self.hidden, "outputs": self.outputs, "activation": "logistic",
                   "meta": self.meta}
-        with path.open("wb") as handle:
+        with atomic_writer(path, "wb") as handle:  # a failed or killed save keeps the old file
             np.savez(handle, w_hidden=self.w_hidden, w_output=self.w_output,
                      header=np.array(json.dumps(header)))
         return path
@@ -102,28 +106,32 @@ class TwoLayerPerceptron:
              ) -> TwoLayerPerceptron:
         """Read a file written by `save`, checking shapes against the header and the caller."""
         path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {key: data[key] for key in data.files}
-        except (OSError, ValueError) as error:
-            raise ModelFormatError(f"'{path}' is not a network file: {error}") from None
+        arrays = read_npz(path, ModelFormatError, "network")
         missing = [k for k in ("header", "w_hidden", "w_output") if k not in arrays]
         if missing:
             raise ModelFormatError(f"'{path}': missing {missing}")
-        try:
-            header = json.loads(str(arrays["header"]))
-        except json.JSONDecodeError as error:
-            raise ModelFormatError(f"'{path}': header is not JSON ({error})") from None
-        if header.get("format") != FORMAT:
-            raise ModelFormatError(f"'{path}': format is {header.get('format')!r}, expected "
-                                   f"{FORMAT!r}")
-        if header.get("version", 0) > VERSION:
-            raise ModelFormatError(f"'{path}': version {header['version']} is newer than "
-                                   f"{VERSION}")
+        header = read_header(path, arrays["header"], FORMAT, VERSION, ModelFormatError)
         if header.get("activation") != "logistic":
-            raise ModelFormatError(f"'{path}': activation {header.get('activation')!r} is not "
-                                   f"'logistic'")
-        sizes = {k: int(header[k]) for k in ("inputs", "hidden", "outputs")}
+            raise ModelFormatError(f"'{path}': header.activation "
+                                   f"{excerpt(header.get('activation'))} is not 'logistic'")
+        if not isinstance(header.get("meta", {}), dict):
+            raise ModelFormatError(f"'{path}': header.meta must be an object, got "
+                                   f"{excerpt(header['meta'])}")
+        sizes = {k: header_integer(path, header, k, 1, ModelFormatError)
+                 for k in ("inputs", "hidden", "outputs")}
+        for name in ("w_hidden", "w_output"):
+            weights = arrays[name]
+            if weights.dtype.kind not in "biuf":
+                raise ModelFormatError(f"'{path}': {name} must be numbers, got an array of "
+                                       f"{weights.dtype}")
+            with np.errstate(over="ignore", invalid="ignore"):
+                # the network computes in float32: a weight past its range is inf there
+                finite = np.isfinite(np.asarray(weights, dtype=np.float64)) & \
+                    np.isfinite(weights.astype(np.float32))
+            if not finite.all():  # one NaN weight makes every output NaN
+                raise ModelFormatError(f"'{path}': {name} has "
+                                       f"{int(np.count_nonzero(~finite))} "
+                                       f"weights that are not finite as float32 numbers")
         expected = {"w_hidden": (sizes["hidden"], sizes["inputs"] + 1),
                     "w_output": (sizes["outputs"], sizes["hidden"] + 1)}
         for name, shape in expected.items():

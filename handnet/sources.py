@@ -27,6 +27,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from node_tree.atomic_file import atomic_write_text
+
 from .camera import DepthFrame, Intrinsics
 from .errors import CameraUnavailableError, DepthFormatError, DepthSourceError
 
@@ -178,7 +180,8 @@ class Recorder:
         label = frame.label if label is None else label
         if label is not None:
             self.labels[path.name] = float(label)
-            (self.folder / LABELS_FILE).write_text(json.dumps(self.labels, indent=1))
+            # rewritten on every frame: a kill mid-write must not lose the labels so far
+            atomic_write_text(self.folder / LABELS_FILE, json.dumps(self.labels, indent=1))
         return path
 
 

@@ -14,18 +14,28 @@ play    a take of a parameterised controller (a search's export) for an objectiv
 
 Everything goes through the add-on's own classes (runner, baker, conversion), as the
 operators do; bpy runs as a Python module here.
+
+Every error is one line on stderr, `error: ...`, naming the argument or file; the exit status
+is 2 for an argument that cannot be used (checked before anything is simulated, output folders
+included) and 1 for a run that failed. `--debug` shows the traceback instead.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import math
+import os
 import re
 import sys
+import tempfile
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 from . import _deps
+from .errors import CommandError, MotionNetError, UsageError
 
 CONTROLLERS = _deps.EXTENSION_ROOT / "controllers"
 BEST_CONTROLLER = CONTROLLERS / "walk.json"  # ~1.08 m/s after a 0.7 s start-up
@@ -36,6 +46,66 @@ DEMO_SECONDS = 10.0
 DEMO_PUSH_FORCE = 120.0
 DEMO_PUSH_START = 5.0
 PUSH_PATTERN = re.compile(r"(?P<body>[^:]+):(?P<force>[^@]+)@(?P<start>[^+]+)\+(?P<duration>.+)")
+# What a take's numbers may be: at least one animation frame, at most an hour (a longer bake is
+# a typo, and would run for hours); a push of at most 100 kN (the humanoid weighs 0.7 kN).
+MIN_SECONDS = 1.0 / 60.0
+MAX_SECONDS = 3600.0
+MAX_PUSH_FORCE = 1e5
+MAX_WORKERS = 256  # as the Search panel's Workers field
+MAX_BUDGET = 1_000_000
+# the first bytes of a .blend: plain, gzip- and zstd-compressed
+BLEND_MAGIC = (b"BLENDER", b"\x1f\x8b", b"\x28\xb5\x2f\xfd")
+
+
+def _excerpt(value: object) -> str:
+    from node_tree.text import excerpt
+
+    return excerpt(value)
+
+
+def _quoted_path(path: object) -> str:
+    """A path as messages quote it: whole up to a few hundred characters (it says where)."""
+    from node_tree.text import excerpt
+
+    return excerpt(str(path), 300)
+
+
+def _finite(text: str, what: str, low: float, high: float, low_open: bool = False) -> float:
+    """A number from the command line, finite and within [low, high] (low excluded when
+    `low_open`); ArgumentTypeError naming `what` otherwise (argparse adds the argument)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    inside = (low < value if low_open else low <= value) and value <= high
+    if not (math.isfinite(value) and inside):
+        bound = f"more than {low:g}" if low_open else f"at least {low:g}"
+        raise argparse.ArgumentTypeError(f"{what} must be a number {bound} and at most "
+                                          f"{high:g}, got {_excerpt(text)}")
+    return value
+
+
+def _seconds(text: str) -> float:
+    """A take length: one frame (1/60 s) to MAX_SECONDS."""
+    return _finite(text, "the take length (s)", MIN_SECONDS, MAX_SECONDS)
+
+
+def _whole(low: int, high: int, what: str) -> Callable[[str], int]:
+    """An argparse type: a whole count from `low` to `high`, else the argument's error (a
+    negative count of workers or budget was taken as it was)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"the number of {what} must be a whole number "
+                                              f"from {low} to {high}, got {_excerpt(text)}")
+        return value
+
+    parse.__name__ = what  # argparse names the type in its own messages
+    return parse
 
 
 @dataclass(frozen=True)
@@ -49,19 +119,30 @@ class PushSpec:
 
     @classmethod
     def parse(cls, text: str) -> PushSpec:
-        """"torso:100,0,0@2+0.2" -> 100 N along x at the torso from 2 s for 0.2 s."""
+        """"torso:100,0,0@2+0.2" -> 100 N along x at the torso from 2 s for 0.2 s.
+
+        Every number must be finite and in range (a NaN start would never push): argparse's
+        error names the part that is not."""
         match = PUSH_PATTERN.fullmatch(text.strip())
-        try:
-            if match is None:
-                raise ValueError
-            force = tuple(float(v) for v in match["force"].split(","))
-            if len(force) != 3:
-                raise ValueError
-            return cls(match["body"], force, float(match["start"]), float(match["duration"]))
-        except ValueError:
+        parts = match["force"].split(",") if match is not None else []
+        if match is None or len(parts) != 3 or not match["body"].strip():
             raise argparse.ArgumentTypeError(
-                f"push '{text}': expected BODY:FX,FY,FZ@START+DURATION, e.g. "
-                f"torso:100,0,0@2+0.2") from None
+                f"push {_excerpt(text)}: expected BODY:FX,FY,FZ@START+DURATION, e.g. "
+                f"torso:100,0,0@2+0.2")
+        try:
+            force = tuple(_finite(v, "each force component (N)", -MAX_PUSH_FORCE,
+                                  MAX_PUSH_FORCE) for v in parts)
+            start = _finite(match["start"], "START (s)", 0.0, MAX_SECONDS)
+            duration = _finite(match["duration"], "DURATION (s)", 0.0, MAX_SECONDS,
+                               low_open=True)
+        except argparse.ArgumentTypeError as error:
+            raise argparse.ArgumentTypeError(f"push {_excerpt(text)}: {error}") from None
+        return cls(match["body"].strip(), force, start, duration)
+
+    def label(self) -> str:
+        """The push as it is written on the command line."""
+        force = ",".join(f"{f:g}" for f in self.force)
+        return f"{self.body}:{force}@{self.start:g}+{self.duration:g}"
 
     def describe(self) -> str:
         """"120 N backward (-120,0,0) at torso, 6.00-6.20 s": a push as the summary says it."""
@@ -105,6 +186,8 @@ def bake(scene, seconds: float, pushes, observe=None) -> dict:
     """Simulate and bake `seconds` from frame 1 with `pushes`; returns the summary.
 
     `observe(runner)` is called before the first tick and after every tick (it measures)."""
+    from physics.errors import ModelError
+
     from .fcurves import scene_fps
     from .runner import SimulationRunner
     from .takes import TakeBaker
@@ -112,8 +195,11 @@ def bake(scene, seconds: float, pushes, observe=None) -> dict:
     fps = scene_fps(scene)
     scene.frame_start, scene.frame_end = 1, 1 + int(round(seconds * fps))
     runner = SimulationRunner.from_scene(scene, write_pose=False)
-    for push in pushes:
-        runner.sim.push(push.body, push.force, push.duration, start=push.start)
+    for push in pushes:  # before the first tick: a push on no body is the argument's error
+        try:
+            runner.sim.push(push.body, push.force, push.duration, start=push.start)
+        except (ModelError, ValueError) as error:
+            raise UsageError(f"argument --push: {push.label()}: {error}") from None
     started = time.perf_counter()
     baker = TakeBaker(runner, scene.motionnet.character, scene.frame_start, scene.frame_end,
                       fps)
@@ -201,6 +287,7 @@ def _encode_mp4(pngs, target: Path, fps: float, size: tuple[int, int]) -> str:
 
 
 def save_outputs(scene, out: Path, stem: str) -> dict:
+    """The take's .blend and controller JSON in `out` (made if need be)."""
     bpy = _bpy()
     from .ops_io import export_tree
 
@@ -248,19 +335,150 @@ def demo(out: Path, clip_frames: range) -> dict:
 
 
 def _export(blend: Path, target: Path, tree_name: str | None) -> str:
+    """Write the named tree (or the first scene's controller) of `blend` to `target`."""
     bpy = _bpy()
+    from .errors import blender_error_text
     from .ops_io import export_tree
 
-    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    try:
+        bpy.ops.wm.open_mainfile(filepath=str(blend))
+    except RuntimeError as error:
+        raise CommandError(f"{blend}: Blender cannot open it: "
+                           f"{blender_error_text(error)}") from None
     if tree_name:
         tree = bpy.data.node_groups.get(tree_name)
     else:
         tree = next((s.motionnet.tree for s in bpy.data.scenes if s.motionnet.tree), None)
     if tree is None or tree.bl_idname != "MotionNetTree":
-        raise SystemExit(f"{blend}: no MotionNet controller tree"
-                         + (f" named '{tree_name}'" if tree_name else ""))
-    export_tree(tree, str(target))
+        raise CommandError(f"{blend}: no MotionNet controller tree"
+                           + (f" named {_excerpt(tree_name)}" if tree_name else ""))
+    with about(blend):
+        export_tree(tree, str(target))
     return tree.name
+
+
+# -- checks before anything runs ---------------------------------------------------------------
+def _absolute(path: Path) -> Path:
+    return Path(os.path.abspath(path))
+
+
+def _probe_folder(folder: Path, argument: str) -> None:
+    """Make and remove a folder in `folder`: what a run will do there, tried before it runs
+    (os.access says yes to root, also in /proc)."""
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".motionnet-check-", dir=folder))
+    except OSError as error:
+        raise UsageError(f"argument {argument}: cannot write into {_quoted_path(folder)}: "
+                         f"{error.strerror or error}") from None
+
+
+def check_output_folder(path: Path, argument: str) -> Path:
+    """`path` made absolute, once it is sure a run can write there: an existing folder that
+    takes files, or a new one whose nearest existing parent does. UsageError naming the
+    argument otherwise; the check leaves nothing behind."""
+    path = _absolute(path)
+    try:
+        base = path
+        while not base.exists():
+            base = base.parent
+        if base == path and not path.is_dir():
+            raise UsageError(f"argument {argument}: {_quoted_path(path)} exists and is not a "
+                             f"folder")
+        if not base.is_dir():
+            raise UsageError(f"argument {argument}: {_quoted_path(base)} is not a folder")
+    except OSError as error:
+        raise UsageError(f"argument {argument}: {_quoted_path(path)}: "
+                         f"{error.strerror or error}") from None
+    _probe_folder(base, argument)
+    return path
+
+
+def check_output_file(path: Path, argument: str, suffix: str = "",
+                      make_folder: bool = False) -> Path:
+    """`path` made absolute, once it is sure a file can be written there: not a folder (a
+    save would put its temporary file beside it, in the parent), ending in `suffix` if one
+    is given, in a folder that exists (or, with `make_folder`, can be made) and takes files."""
+    path = _absolute(path)
+    if path.is_dir():
+        raise UsageError(f"argument {argument}: {_quoted_path(path)} is a folder; give the "
+                         f"file to write")
+    if suffix and path.suffix.lower() != suffix:
+        raise UsageError(f"argument {argument}: {_excerpt(path.name)} must end in {suffix}")
+    if make_folder:
+        check_output_folder(path.parent, argument)
+    elif not path.parent.is_dir():
+        raise UsageError(f"argument {argument}: no folder {_quoted_path(path.parent)} to "
+                         f"write {_excerpt(path.name)} into")
+    else:
+        _probe_folder(path.parent, argument)
+    return path
+
+
+def check_input_file(path: Path, argument: str, blend: bool = False) -> Path:
+    """`path`, once it is a file (with `blend`, one that starts as a .blend does): UsageError
+    naming the argument otherwise."""
+    try:
+        if path.is_dir():
+            raise UsageError(f"argument {argument}: {_quoted_path(path)} is a folder, not a "
+                             f"file")
+        if not path.is_file():
+            raise UsageError(f"argument {argument}: no file {_quoted_path(path)}")
+        if blend:
+            with open(path, "rb") as stream:
+                head = stream.read(len(BLEND_MAGIC[0]))
+            if not head.startswith(BLEND_MAGIC):
+                raise UsageError(f"argument {argument}: {_quoted_path(path)} is not a "
+                                 f".blend file")
+    except OSError as error:
+        raise UsageError(f"argument {argument}: {_quoted_path(path)}: "
+                         f"{error.strerror or error}") from None
+    return path
+
+
+def check_pushes(pushes, seconds: float) -> None:
+    """A push that starts after the take ends would never push: the argument's error."""
+    for push in pushes:
+        if push.start >= seconds:
+            raise UsageError(f"argument --push: {push.label()} starts at {push.start:g} s, "
+                             f"not within the {seconds:g} s take")
+
+
+# -- errors ------------------------------------------------------------------------------------
+def typed_errors() -> tuple[type[BaseException], ...]:
+    """The project's own error classes, and OSError: they say what is wrong themselves."""
+    from node_tree.errors import NodeTreeError
+    from physics.errors import PhysicsError
+    from robot.errors import RobotError
+
+    known: tuple[type[BaseException], ...] = (NodeTreeError, PhysicsError, RobotError,
+                                              MotionNetError, OSError)
+    try:
+        from handnet.errors import HandNetError
+    except ImportError:  # not importable in every setting (the Blender extension's own path)
+        return known
+    return (*known, HandNetError)
+
+
+@contextlib.contextmanager
+def about(where: object, also: tuple[type[BaseException], ...] = ()) -> Iterator[None]:
+    """Name the file a typed error (or one of `also`) was about: CommandError "<where>: ..."
+    (a UsageError already names its argument and passes)."""
+    try:
+        yield
+    except UsageError:
+        raise
+    except (*typed_errors(), *also) as error:
+        raise CommandError(f"{where}: {describe(error)}") from error
+
+
+def describe(error: BaseException) -> str:
+    """An error's message on one line: an OSError's file and reason, others' own text."""
+    if isinstance(error, OSError) and error.strerror:
+        text = f"{error.filename}: {error.strerror}" if error.filename else error.strerror
+    else:
+        text = str(error) or type(error).__name__
+    text = "; ".join(line.strip() for line in text.splitlines() if line.strip())
+    return text if len(text) <= 2000 else text[:2000] + "..."
 
 
 class ProgressLine:
@@ -295,11 +513,13 @@ def search(spec_path: Path, folder: Path | None, workers: int | None, budget: in
 
     from .ops_search import SearchJob, default_folder
 
-    try:
+    check_input_file(spec_path, "spec")
+    if folder is not None:
+        folder = check_output_folder(folder, "--archive")
+    if plot is not None:
+        plot = check_output_file(plot, "--plot", suffix=".png", make_folder=True)
+    with about(spec_path):
         spec = load_spec(spec_path)
-    except FormatError as error:
-        print(f"{spec_path}: {error}", file=sys.stderr)
-        return 2
     job = SearchJob(spec, folder or default_folder(spec_path), workers=workers,
                     address=scheduler, budget=budget)
     where = f"scheduler {scheduler}" if scheduler else \
@@ -314,17 +534,17 @@ def search(spec_path: Path, folder: Path | None, workers: int | None, budget: in
         print(f"interrupted: {job.paths.archive} keeps every finished rollout; run the same "
               f"command to resume", file=sys.stderr)
         return 130
-    except (FormatError, OSError, RuntimeError) as error:
+    except (FormatError, OSError, RuntimeError) as error:  # the archive, a worker, a cluster
+        raise CommandError(f"{scheduler or job.paths.archive}: {describe(error)}") from error
+    finally:
         line.close()
-        print(f"{scheduler or job.paths.archive}: {error}", file=sys.stderr)
-        return 2
-    line.close()
     written = ""
     if job.result.records:
         try:
             written = job.write_plot(plot)
-        except (ValueError, OSError) as error:  # the archive is fine; only the figure is not
-            print(f"the archive plot was not drawn: {error}", file=sys.stderr)
+        except (ValueError, OSError, MotionNetError) as error:  # only the figure failed
+            print(f"warning: the archive plot was not drawn: {describe(error)}",
+                  file=sys.stderr)
     print("MotionNet search summary")
     for text in job.summary(written).lines():
         print(f"  {text}")
@@ -375,31 +595,35 @@ class DescriptorMeter:
 
 def play(parameterised: Path, objective_text: str, seconds: float, out: Path) -> int:
     """A take of the parameterised controller for an objective, and what it achieved."""
-    import json
-
-    from node_tree.errors import NodeTreeError
     from node_tree.json_format import save
     from physics.search import ParameterisedController
 
     from .ops_search import parse_objective, played_graph
 
-    try:
+    check_input_file(parameterised, "parameterised")
+    out = check_output_folder(out, "--out")
+    with about(parameterised, also=(ValueError,)):  # JSON, and numbers that are not
         controller = ParameterisedController.load(parameterised)
-        objective = parse_objective(objective_text, len(controller.objective_names))
+    names = controller.objective_names
+    try:
+        objective = parse_objective(objective_text, len(names))
+    except ValueError:
+        raise UsageError(f"argument --objective: expected {len(names)} finite number"
+                         f"{'s separated by commas' if len(names) != 1 else ''} "
+                         f"({', '.join(names)}), got {_excerpt(objective_text)}") from None
+    with about(parameterised, also=(ValueError,)):
         graph, vector = played_graph(controller, objective)
-    except OSError as error:
-        print(f"{parameterised}: {error.strerror}", file=sys.stderr)
-        return 2
-    except (NodeTreeError, ValueError, json.JSONDecodeError) as error:
-        print(f"{parameterised}: {error}", file=sys.stderr)
-        return 2
+    outside = extrapolation(controller, objective)
+    if outside:
+        print(f"warning: {outside}", file=sys.stderr, flush=True)
     out.mkdir(parents=True, exist_ok=True)
     played = out / "played.json"
     save(graph, played)
-    scene = new_take_scene(played)
-    meter = DescriptorMeter(controller.objective_names)
-    summary = bake(scene, seconds, (), observe=meter)
-    summary.update(save_outputs(scene, out, "take"))
+    with about(parameterised):
+        scene = new_take_scene(played)
+        meter = DescriptorMeter(controller.objective_names)
+        summary = bake(scene, seconds, (), observe=meter)
+        summary.update(save_outputs(scene, out, "take"))
     print_summary(summary)
     print("  parameters:     " + "  ".join(
         f"{p['node']}:{p['path']} = {v:.6g}" for p, v in
@@ -409,7 +633,31 @@ def play(parameterised: Path, objective_text: str, seconds: float, out: Path) ->
         print(f"  objective:      {name}: asked {asked:.6g}, achieved {achieved:.6g} "
               f"({achieved - asked:+.3g})")
     sys.stdout.flush()
-    return 1 if summary.get("error") else 0
+    return _stopped(summary, parameterised)
+
+
+def extrapolation(controller, objective) -> str:
+    """"" when each objective value lies within the archive's successes; else which do not:
+    the interpolation holds between examples, and beyond them the parameters are a guess."""
+    outside = []
+    for index, (name, value) in enumerate(zip(controller.objective_names, objective,
+                                              strict=True)):
+        achieved = [example[0][index] for example in controller.examples]
+        if achieved and not min(achieved) <= value <= max(achieved):
+            outside.append(f"{name} {value:g} is outside the archive's successes "
+                           f"({min(achieved):.4g} to {max(achieved):.4g})")
+    if not outside:
+        return ""
+    return "objective " + "; ".join(outside) + ": the parameters are extrapolated"
+
+
+def _stopped(summary: dict, source: object) -> int:
+    """0, or 1 and the error line for a run that stopped (its take up to there is saved)."""
+    if not summary.get("error"):
+        return 0
+    print(f"error: {source}: the run stopped: "
+          f"{describe(Exception(summary['error']))}", file=sys.stderr)
+    return 1
 
 
 def _frames(text: str) -> range:
@@ -421,77 +669,144 @@ def _frames(text: str) -> range:
         if end < start or step < 1 or len(parts) > 3:
             raise ValueError
     except (ValueError, IndexError):
-        raise argparse.ArgumentTypeError(f"frames '{text}': expected START:END[:STEP]") from None
+        raise argparse.ArgumentTypeError(f"frames {_excerpt(text)}: expected "
+                                          f"START:END[:STEP]") from None
     return range(start, end + 1, step)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse whose usage errors are one line, `error: ...` (exit status 2), as the
+    command's other errors are; --help still shows the usage."""
+
+    def error(self, message: str):
+        text = " ".join(message.split())
+        self.exit(2, f"error: {text} (see {self.prog} --help)\n")
+
+
 def parser() -> argparse.ArgumentParser:
-    main = argparse.ArgumentParser(prog="python -m motionnet_addon", description=__doc__,
-                                   formatter_class=argparse.RawDescriptionHelpFormatter)
+    debug = argparse.ArgumentParser(add_help=False)
+    debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="show an error's traceback instead of its one line")
+    main = OneLineParser(prog="python -m motionnet_addon", description=__doc__,
+                         formatter_class=argparse.RawDescriptionHelpFormatter, parents=[debug])
     commands = main.add_subparsers(dest="command", required=True)
-    demo_cmd = commands.add_parser("demo", help="the humanoid, pushed, baked and rendered")
+    demo_cmd = commands.add_parser("demo", help="the humanoid, pushed, baked and rendered",
+                                   parents=[debug])
     demo_cmd.add_argument("--out", type=Path, default=Path("demo_out"))
     demo_cmd.add_argument("--frames", type=_frames, default=_frames(DEMO_FRAMES),
                           help=f"frames of the clip to render (default {DEMO_FRAMES}: "
                           f"2-6 s of the walk, the push at 5 s included)")
-    take = commands.add_parser("take", help="bake a take of a controller file")
+    take = commands.add_parser("take", help="bake a take of a controller file",
+                               parents=[debug])
     take.add_argument("controller", type=Path)
-    take.add_argument("--seconds", type=float, default=5.0)
+    take.add_argument("--seconds", type=_seconds, default=5.0,
+                      help=f"take length, {MIN_SECONDS:.4g} (one frame) to {MAX_SECONDS:g} s")
     take.add_argument("--push", type=PushSpec.parse, action="append", default=[],
-                      metavar="BODY:FX,FY,FZ@START+DURATION")
+                      metavar="BODY:FX,FY,FZ@START+DURATION",
+                      help=f"a world force in N (each at most {MAX_PUSH_FORCE:g}) from START "
+                      f"for DURATION s; repeatable")
     take.add_argument("--out", type=Path, default=Path("take_out"))
     take.add_argument("--render", type=_frames, default=None, metavar="START:END[:STEP]")
-    export = commands.add_parser("export", help="a controller tree of a .blend as JSON")
+    export = commands.add_parser("export", help="a controller tree of a .blend as JSON",
+                                 parents=[debug])
     export.add_argument("blend", type=Path)
-    export.add_argument("--out", type=Path, required=True)
+    export.add_argument("--out", type=Path, required=True, metavar="FILE",
+                        help="the controller JSON to write (in a folder that exists)")
     export.add_argument("--tree", default=None, help="the tree's name (default: the scene's "
                         "controller)")
     search_cmd = commands.add_parser("search", help="the sampling search of a spec (resumes "
-                                     "the archive in its folder)")
+                                     "the archive in its folder)", parents=[debug])
     search_cmd.add_argument("spec", type=Path)
     search_cmd.add_argument("--archive", type=Path, default=None, metavar="DIR",
                             help="the archive folder (default: the cache folder's "
                             "search/<spec name>)")
-    search_cmd.add_argument("--workers", type=int, default=None,
-                            help="local worker processes (default: one per CPU)")
-    search_cmd.add_argument("--budget", type=int, default=None,
-                            help="rollouts in all, archived ones included (default: the spec's)")
+    search_cmd.add_argument("--workers", type=_whole(0, MAX_WORKERS, "workers"), default=None,
+                            help=f"local worker processes, 1 to {MAX_WORKERS}; 0 or none given: "
+                            f"one per CPU")
+    search_cmd.add_argument("--budget", type=_whole(1, MAX_BUDGET, "budget"), default=None,
+                            help="rollouts in all, archived ones included, at least 1 "
+                            "(default: the spec's)")
     search_cmd.add_argument("--scheduler", default=None, metavar="ADDRESS",
                             help="a Dask scheduler, e.g. tcp://host:8786")
     search_cmd.add_argument("--plot", type=Path, default=None, metavar="PNG",
                             help="where the archive plot goes (default: DIR/archive.png)")
     play_cmd = commands.add_parser("play", help="bake a take of a parameterised controller "
-                                   "for an objective")
+                                   "for an objective", parents=[debug])
     play_cmd.add_argument("parameterised", type=Path)
     play_cmd.add_argument("--objective", required=True, metavar="VALUE[,VALUE...]")
-    play_cmd.add_argument("--seconds", type=float, default=3.0,
+    play_cmd.add_argument("--seconds", type=_seconds, default=3.0,
                           help="take length (the spec's rollout_seconds compares best)")
     play_cmd.add_argument("--out", type=Path, default=Path("play_out"))
     return main
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command: 0 when it worked, 2 for an argument that cannot be used, 1 for a run
+    that failed, each error one line on stderr (with --debug, its traceback)."""
     args = parser().parse_args(argv)
+    debug = getattr(args, "debug", False)
+    try:
+        return _run(args)
+    except UsageError as error:
+        if debug:
+            raise
+        print(f"error: {describe(error)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        print("error: interrupted", file=sys.stderr)
+        return 130
+    except Exception as error:  # noqa: BLE001 - the command line's top level: reported here
+        if debug:
+            raise
+        known = isinstance(error, typed_errors())
+        print(f"error: {describe(error)}" + ("" if known else " (an internal error: --debug "
+                                             "shows its traceback)"), file=sys.stderr)
+        return 1
+
+
+def quiet_mujoco() -> None:
+    """MuJoCo prints each of its warnings (an unstable step) on stderr, many lines a run; the
+    run's own typed error says what happened, on one line, so they show only with --debug
+    (the simulation still counts them: physics.simulation reads the counters)."""
+    import mujoco
+
+    mujoco.set_mju_user_warning(lambda message: None)
+
+
+def _run(args) -> int:
     started = time.perf_counter()
+    if not getattr(args, "debug", False):
+        quiet_mujoco()
     if args.command == "demo":
-        summary = demo(args.out.resolve(), args.frames)
+        out = check_output_folder(args.out, "--out")
+        summary = demo(out, args.frames)
+        source: object = BEST_CONTROLLER
     elif args.command == "take":
-        scene = new_take_scene(args.controller)
-        summary = {"source": str(args.controller)}
-        summary.update(bake(scene, args.seconds, args.push))
-        if args.render is not None:
-            summary.update(render_clip(scene, args.out.resolve() / "frames", args.render))
-        summary.update(save_outputs(scene, args.out.resolve(), "take"))
+        controller = check_input_file(args.controller, "controller")
+        out = check_output_folder(args.out, "--out")
+        check_pushes(args.push, args.seconds)
+        with about(controller):
+            scene = new_take_scene(controller)
+            summary = {"source": str(args.controller)}
+            summary.update(bake(scene, args.seconds, args.push))
+            if args.render is not None:
+                summary.update(render_clip(scene, out / "frames", args.render))
+            summary.update(save_outputs(scene, out, "take"))
+        source = controller
     elif args.command == "search":
         return search(args.spec, args.archive, args.workers, args.budget, args.scheduler,
                       args.plot)
     elif args.command == "play":
-        return play(args.parameterised, args.objective, args.seconds, args.out.resolve())
+        return play(args.parameterised, args.objective, args.seconds, args.out)
     else:
-        name = _export(args.blend, args.out, args.tree)
-        print(f"exported '{name}' to {args.out}")
+        blend = check_input_file(args.blend, "blend", blend=True)
+        target = check_output_file(args.out, "--out")
+        name = _export(blend, target, args.tree)
+        print(f"exported '{name}' to {target}")
         return 0
     print_summary(summary)
     print(f"  total:          {time.perf_counter() - started:.1f} s")
     sys.stdout.flush()
-    return 1 if summary.get("error") else 0
+    return _stopped(summary, source)

@@ -19,6 +19,7 @@ tree -> Graph -> tree is exact, Graph -> tree rounds to float32.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import bpy
@@ -34,6 +35,7 @@ from node_tree.graph import (
     pruned_layout,
 )
 from node_tree.kinds import KINDS
+from node_tree.text import excerpt
 
 from . import exact, fcurves, node_props
 from .errors import ConversionError
@@ -47,6 +49,7 @@ from .nodes import (
 
 LAYOUT_DX, LAYOUT_DY = 260.0, 200.0
 LAYOUT_IDNAMES = ("NodeFrame", "NodeReroute")
+DOUBLE_LINK = "motionnet_double_link"  # marks the reroute that carries a repeated link
 
 
 # -- tree -> Graph ---------------------------------------------------------------------------
@@ -100,7 +103,8 @@ def _read_body(tree, ctx: node_props.Context, graph: Graph) -> None:
                                       int(node.label_size), bool(node.shrink)))
             continue
         if node.bl_idname == "NodeReroute":
-            graph.reroutes.append(Reroute(node.name, location, parent))
+            if not node.get(DOUBLE_LINK):
+                graph.reroutes.append(Reroute(node.name, location, parent))
             continue
         if not is_motionnet_node(node):
             raise ConversionError(f"tree '{tree.name}': node '{node.name}' ({node.bl_idname}) "
@@ -133,7 +137,8 @@ def _through_reroutes(link) -> tuple[object, tuple[str, ...]]:
         feeding = [k for k in socket.node.inputs[0].links if not k.is_muted]
         if not feeding or len(passed) > 1000:
             return None, ()
-        passed.append(socket.node.name)
+        if not socket.node.get(DOUBLE_LINK):
+            passed.append(socket.node.name)
         socket = feeding[0].from_socket
     return socket, tuple(reversed(passed))
 
@@ -326,6 +331,8 @@ def _fill(tree, graph: Graph, ctx: node_props.Context) -> None:
         if blender_node.label != node.label:
             raise ConversionError(f"node '{node.id}': its label is longer than Blender's 63 "
                                   f"bytes", nodes=(node.id,))
+        if node.kind == "StepFunction":
+            _check_step_frames(node, ctx.fps)
         node_props.write_properties(blender_node, KINDS[node.kind], node.properties, ctx)
     by_id = {node.id: blender_node for blender_node, node in zip(made, graph.nodes, strict=True)}
     for blender_node, item in [*zip(frames, layout.frames, strict=True),
@@ -345,6 +352,8 @@ def _fill(tree, graph: Graph, ctx: node_props.Context) -> None:
     frame_by_id = {frame.id: node for node, frame in zip(frames, layout.frames, strict=True)}
     reroute_by_id = {r.id: node for node, r in zip(reroutes, layout.reroutes, strict=True)}
     fed: set[str] = set()  # reroutes whose input is linked: shared segments are made once
+    made_links: set[tuple[int, int]] = set()
+    doubles = []
     for link, via in zip(graph.links, layout.vias, strict=True):
         source = _socket(by_id, link.from_node, link.from_socket, "outputs", link)
         target = _socket(by_id, link.to_node, link.to_socket, "inputs", link)
@@ -354,9 +363,40 @@ def _fill(tree, graph: Graph, ctx: node_props.Context) -> None:
                 tree.links.new(source, reroute.inputs[0])
                 fed.add(reroute_id)
             source = reroute.outputs[0]
+        pair = (source.as_pointer(), target.as_pointer())
+        if pair in made_links:
+            # Blender keeps one link per pair of sockets: Add(x, x) takes its second x through
+            # a reroute of its own, which reading the tree passes over
+            double = tree.nodes.new("NodeReroute")
+            double[DOUBLE_LINK] = True
+            tree.links.new(source, double.inputs[0])
+            source = double.outputs[0]
+            doubles.append((double, by_id[link.to_node]))
+        made_links.add((source.as_pointer(), target.as_pointer()))
         tree.links.new(source, target)
     _layout(graph, by_id)
     _parent(layout, by_id, frame_by_id, reroute_by_id)
+    for count, (double, target_node) in enumerate(doubles):
+        x, y = target_node.location_absolute
+        double.location_absolute = (x - 40.0, y - 20.0 * (count + 1))
+
+
+def _check_step_frames(node: Node, fps: float) -> None:
+    """Blender keeps a key's frame as a float32: keys that round to one frame (or past the
+    float32 range) would make a step function that cannot run. Checked before it is made."""
+    frames = fcurves.step_frames(node.properties.get("keys") or (), fps)
+    for index, frame in enumerate(frames):
+        time = float(node.properties["keys"][index][0])
+        if not math.isfinite(frame):
+            raise ConversionError(f"node {excerpt(node.id)}: step key {index} at {time!r} s is "
+                                  f"beyond Blender's frame range at {fps:g} fps",
+                                  nodes=(node.id,))
+        if index and not frame > frames[index - 1]:
+            before = float(node.properties["keys"][index - 1][0])
+            raise ConversionError(f"node {excerpt(node.id)}: step key {index} at {time!r} s "
+                                  f"falls on the frame of key {index - 1} ({before!r} s) in "
+                                  f"Blender's float32 frames at {fps:g} fps; keys must be "
+                                  f"further apart", nodes=(node.id,))
 
 
 def _parent(layout, by_id: dict, frame_by_id: dict, reroute_by_id: dict) -> None:

@@ -1,6 +1,9 @@
-"""Errors of the Blender layer; like node_tree's, they name the nodes involved."""
+"""Errors of the Blender layer; like node_tree's, they name the nodes, arguments or files
+involved."""
 
 from __future__ import annotations
+
+import re
 
 
 class MotionNetError(Exception):
@@ -20,3 +23,26 @@ class ConversionError(MotionNetError):
 
 class CharacterError(MotionNetError):
     """An object that is not a MotionNet character, or whose bones do not match its bodies."""
+
+
+class UsageError(MotionNetError):
+    """A command-line argument that cannot be used (exit status 2): names the argument."""
+
+
+class CommandError(MotionNetError):
+    """A command-line run that failed (exit status 1): names the file it was working on."""
+
+
+def blender_error_text(error: BaseException, limit: int = 300) -> str:
+    """What went wrong in a Blender operator's RuntimeError, in one short line.
+
+    Blender's message is its report lines, for a Python error the whole traceback, and last a
+    "Location: <caller>:<line>" naming our own call, not the cause: keep the report lines, or
+    the traceback's last line (the exception itself), and drop the rest."""
+    lines = [line.strip() for line in str(error).strip().splitlines()]
+    lines = [line for line in lines if line and not line.startswith("Location:")]
+    if any("Traceback (most recent call last)" in line for line in lines):
+        lines = lines[-1:]
+    text = "; ".join(re.sub(r"^(Error: |Exception: )+", "", line) for line in lines)
+    text = text or type(error).__name__
+    return text if len(text) <= limit else text[:limit] + "..."

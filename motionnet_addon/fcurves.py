@@ -282,6 +282,13 @@ def steps_from_fcurve(fcurve, fps: float, where: str = "") -> tuple[tuple, bool]
     return tuple(keys), cycles is not None
 
 
+def step_frames(keys: Sequence[Sequence[float]], fps: float) -> list[float]:
+    """The frames Blender keeps for step keys: seconds * fps as float32 (inf past its range)."""
+    with np.errstate(over="ignore"):
+        return np.array([float(t) * fps for t, _ in keys], np.float64).astype(
+            np.float32).astype(np.float64).tolist()
+
+
 def write_steps(fcurve, keys: Sequence[Sequence[float]], periodic: bool, fps: float) -> None:
     """Fill an empty F-curve with CONSTANT keys at (seconds * fps, level)."""
     fcurve.extrapolation = "CONSTANT"

@@ -264,7 +264,7 @@ class BackgroundJob:
             self._work()
         except JobCancelledError:
             self._update(cancelled=True, message="cancelled")
-        except Exception as error:  # reported in the panel; typed errors say what is wrong
+        except Exception as error:  # noqa: BLE001 - a background job: reported in the panel
             text = str(error) if isinstance(error, typed_errors()) and str(error) else \
                 f"{type(error).__name__}: {error}"
             self._update(error=text, message="failed")

@@ -42,7 +42,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import MotionNetError
+from node_tree.text import excerpt
+
+from .errors import MotionNetError, blender_error_text
 
 # BVH joint -> body of the default humanoid (physics/humanoid.py) for CMU data converted from
 # its ASF skeletons (as ../shared/realdata's 131_01): LeftShoulder is the upper arm (humerus),
@@ -78,6 +80,7 @@ DRIVE_GROUPS: dict[str, tuple[str, ...]] = {
 }
 CMU_SCALE = 0.056444  # m per unit of CMU's BVH files: inches / 0.45 (the ASF length unit)
 RATE_SNAP = 1e-4  # a Frame Time printed as .0083333 is 120 fps: snap within this relative error
+FRAME_TIME_RANGE = (1e-4, 10.0)  # s per frame a BVH may give: 10 kHz to one frame in 10 s
 
 
 class MocapError(MotionNetError):
@@ -169,35 +172,97 @@ class MocapClip:
 
 
 def bvh_frame_time(path: str | Path) -> tuple[int, float]:
-    """(frame count, seconds per frame) from a BVH file's MOTION header.
+    """(frame count, seconds per frame) from a BVH file's MOTION header, once the header and
+    every frame line have been checked.
 
     Blender's importer keys one BVH frame per scene frame and keeps no rate, so the rate is
-    read here; MocapError names the line that is missing or wrong.
+    read here; and its own errors name no line, so what it would read is checked here first:
+    MocapError names the file and line that is missing or wrong.
     """
+    data = Path(path).read_bytes()
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        line = data.count(b"\n", 0, error.start) + 1
+        raise MocapError(f"{path}:{line}: not UTF-8 text (byte {data[error.start]:#04x} at "
+                         f"offset {error.start})") from None
+    lines = iter(enumerate(text.splitlines(), 1))  # as Blender's, which also splits at \r
+    channels = 0
+    for _, line in lines:
+        words = line.split()
+        if words and words[0].lower() == "channels":
+            channels += len(words) - 2  # Blender counts the names, not the stated number
+        if line.strip().upper() == "MOTION":
+            break
+    else:
+        raise MocapError(f"{path}: no MOTION section (not a BVH file?)")
     frames = None
-    with open(path, encoding="utf-8", errors="replace") as stream:
-        lines = iter(enumerate(stream, 1))
-        for _, line in lines:
-            if line.strip().upper() == "MOTION":
-                break
+    for number, line in lines:
+        words = line.split()
+        if not words:
+            continue
+        if words[0].lower() == "frames:" and len(words) == 2:
+            frames = _bvh_frame_count(words[1], f"{path}:{number}")
+            frames_line = number
+        elif [w.lower() for w in words[:2]] == ["frame", "time:"] and len(words) == 3:
+            if frames is None:
+                raise MocapError(f"{path}:{number}: 'Frame Time:' before 'Frames:'")
+            seconds = _bvh_seconds(words[2], f"{path}:{number}")
+            _check_bvh_frames(lines, channels, frames, f"{path}:{frames_line}", path)
+            return frames, seconds
         else:
-            raise MocapError(f"{path}: no MOTION section (not a BVH file?)")
-        for number, line in lines:
-            words = line.split()
-            if not words:
-                continue
-            if words[0].lower() == "frames:" and len(words) == 2:
-                frames = int(words[1])
-            elif [w.lower() for w in words[:2]] == ["frame", "time:"] and len(words) == 3:
-                seconds = float(words[2])
-                if frames is None or frames < 1 or not seconds > 0:
-                    raise MocapError(f"{path}:{number}: frame count {frames} and frame time "
-                                     f"{seconds} must be positive")
-                return frames, seconds
-            else:
-                raise MocapError(f"{path}:{number}: expected 'Frames:' and 'Frame Time:', "
-                                 f"got '{line.strip()[:40]}'")
+            raise MocapError(f"{path}:{number}: expected 'Frames:' and 'Frame Time:', "
+                             f"got {excerpt(line.strip(), 40)}")
     raise MocapError(f"{path}: the MOTION section has no 'Frame Time:' line")
+
+
+def _bvh_frame_count(word: str, where: str) -> int:
+    if not (word.isascii() and word.isdigit() and int(word) >= 1):
+        raise MocapError(f"{where}: 'Frames:' must be a whole number of frames, at least 1, "
+                         f"got {excerpt(word)}")
+    return int(word)
+
+
+def _bvh_seconds(word: str, where: str) -> float:
+    """The Frame Time in seconds; outside FRAME_TIME_RANGE it is a typo, not a rate (1e-300 s
+    would make a 0 s clip, 1e300 s one frame in an eternity)."""
+    low, high = FRAME_TIME_RANGE
+    try:
+        seconds = float(word)
+    except ValueError:
+        raise MocapError(f"{where}: 'Frame Time:' must be seconds per frame, got "
+                         f"{excerpt(word)}") from None
+    if not low <= seconds <= high:
+        raise MocapError(f"{where}: 'Frame Time:' {excerpt(word)} s is outside {low:g} to "
+                         f"{high:g} s per frame ({1 / low:g} to {1 / high:g} frames per second)")
+    return seconds
+
+
+def _check_bvh_frames(lines: Iterable[tuple[int, str]], channels: int, frames: int,
+                      header: str, path: str | Path) -> None:
+    """Every frame line holds a finite number for each channel of the hierarchy, and there
+    are as many as the header says: Blender's importer would stop on the first one that does
+    not, naming no line (or key NaN angles)."""
+    count = 0
+    for number, line in lines:
+        words = line.split()
+        if not words:
+            continue
+        count += 1
+        if len(words) < channels:
+            raise MocapError(f"{path}:{number}: frame {count} has {len(words)} values, the "
+                             f"hierarchy's CHANNELS need {channels}")
+        for column, word in enumerate(words[:channels], 1):
+            try:
+                value = float(word)
+            except ValueError:
+                value = math.nan
+            if not math.isfinite(value):
+                raise MocapError(f"{path}:{number}: frame {count}, value {column}: "
+                                 f"{excerpt(word)} is not a finite number")
+    if count != frames:
+        raise MocapError(f"{header}: 'Frames: {frames}', but the file has {count} frame "
+                         f"line{'s' * (count != 1)}")
 
 
 def rate_of(frame_time: float) -> float:
@@ -225,7 +290,8 @@ def import_bvh(context, filepath: str | Path, scale: float = CMU_SCALE,
     frames, frame_time = bvh_frame_time(path)
     _ensure_bvh_importer()
     view_layer = context.view_layer
-    selected = [obj for obj in view_layer.objects if obj.select_get()]
+    # a view layer can list a base whose object was just removed (None) until it is rebuilt
+    selected = [obj for obj in view_layer.objects if obj is not None and obj.select_get()]
     active = view_layer.objects.active
     before = set(bpy.data.objects)
     before_actions = set(bpy.data.actions)
@@ -237,8 +303,8 @@ def import_bvh(context, filepath: str | Path, scale: float = CMU_SCALE,
                 use_fps_scale=False, update_scene_fps=False, update_scene_duration=False,
                 use_cyclic=False, rotate_mode="QUATERNION")
         except RuntimeError as error:
-            raise MocapError(f"{path.name}: Blender's BVH importer failed: "
-                             f"{str(error).strip().splitlines()[-1]}") from None
+            raise MocapError(f"{path}: Blender's BVH importer failed: "
+                             f"{blender_error_text(error)}") from None
         made = [obj for obj in bpy.data.objects if obj not in before]
         armatures = [obj for obj in made if obj.type == "ARMATURE"]
         if result != {"FINISHED"} or len(armatures) != 1:

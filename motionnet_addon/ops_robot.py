@@ -492,12 +492,15 @@ class MOTIONNET_OT_robot_import_joint_map(bpy.types.Operator, ImportHelper):
         obj = _character(self, context)
         if obj is None:
             return {"CANCELLED"}
-        try:
+        try:  # the whole file is read and checked before the object's map is replaced
             joint_map = JointMap.load(self.filepath)
-        except (JointMapError, OSError) as error:
+            set_joint_map(obj, joint_map)
+        except JointMapError as error:
             self.report({"ERROR"}, f"{self.filepath}: {error}")
             return {"CANCELLED"}
-        set_joint_map(obj, joint_map)
+        except OSError as error:
+            self.report({"ERROR"}, f"{self.filepath}: cannot read: {error.strerror or error}")
+            return {"CANCELLED"}
         missing = sorted({j.bone for j in joint_map.joints} - set(obj.data.bones.keys()))
         if missing:
             self.report({"WARNING"}, f"'{obj.name}' has no bones {', '.join(missing)}: those "

@@ -162,25 +162,31 @@ class SearchSummary:
         return lines
 
 
-def local_executor(workers: int | None):
-    """Spawned worker processes that can import node_tree and physics, never bpy.
+# run in each worker as it starts: the initializer must unpickle with the stdlib alone (the
+# pure packages are importable only after `addsitedir`), so it is the builtin `exec` of this
+WORKER_START = ("import site\nsite.addsitedir({root!r})\n"
+                "from physics.search.executors import watch_parent\nwatch_parent()\n")
 
-    Spawned children get this process's sys.path; `site.addsitedir` (a plain stdlib function,
-    so the initializer itself needs nothing of ours) adds the extension root for the case of a
-    real Blender, where the pure packages are not on sys.path.
+
+def local_executor(workers: int | None):
+    """Spawned worker processes that can import node_tree and physics, never bpy, and that
+    exit with this process however it ends (a kill -9 of the CLI, a crashed Blender).
+
+    Spawned children get this process's sys.path; `site.addsitedir` adds the extension root
+    for the case of a real Blender, where the pure packages are not on sys.path; then
+    `physics.search.executors.watch_parent` ends the worker when its parent is gone.
     """
     import multiprocessing
-    import site
     from concurrent.futures import ProcessPoolExecutor
 
     from physics.search.executors import default_workers
 
     from . import _deps
 
+    start = WORKER_START.format(root=str(_deps.EXTENSION_ROOT))
     return ProcessPoolExecutor(max_workers=workers or default_workers(),
                                mp_context=multiprocessing.get_context("spawn"),
-                               initializer=site.addsitedir,
-                               initargs=(str(_deps.EXTENSION_ROOT),))
+                               initializer=exec, initargs=(start, {}))
 
 
 class SearchJob:

@@ -163,8 +163,37 @@ def joint_map_of(obj):
     return JointMap(joints)
 
 
+NAME_BYTES = 63  # Blender cuts longer item names, which would merge or rename joints
+
+
+def check_storable(joint_map) -> None:
+    """JointMapError naming the joint and field for anything the object's properties cannot
+    hold as given (a name Blender would cut, text that is not UTF-8, a tick beyond 32 bits):
+    checked for the whole map before anything is changed."""
+    from robot.errors import JointMapError
+    from robot.joint_map import TICK_RANGE
+
+    for index, spec in enumerate(joint_map.joints):
+        where = f"joints[{index}]"
+        for field in ("name", "bone"):
+            try:
+                size = len(getattr(spec, field).encode("utf-8"))
+            except UnicodeEncodeError:
+                raise JointMapError(spec.name.encode("utf-8", "backslashreplace").decode(),
+                                    f"{field} is not valid text (a lone surrogate)",
+                                    f"{where}.{field}") from None
+            if field == "name" and size > NAME_BYTES:
+                raise JointMapError(spec.name[:40] + "...", f"name is {size} bytes; Blender "
+                                    f"keeps at most {NAME_BYTES}", f"{where}.name")
+        for field in ("zero_offset", "min_ticks", "max_ticks"):
+            if not TICK_RANGE[0] <= getattr(spec, field) <= TICK_RANGE[1]:
+                raise JointMapError(spec.name, f"{field} does not fit 32 bits", f"{where}.{field}")
+
+
 def set_joint_map(obj, joint_map) -> None:
-    """Replace the object's joint map with `joint_map` (every number exact)."""
+    """Replace the object's joint map with `joint_map` (every number exact). A map the
+    properties cannot hold is a JointMapError before the old map is touched."""
+    check_storable(joint_map)
     joints = obj.motionnet_robot.joints
     joints.clear()
     for spec in joint_map.joints:

@@ -3,7 +3,8 @@ tick per call, with the pose written to the armature.
 
 The modal operator, the bake, the CLI and the tests all drive this class, so what they do is
 the same code; it uses bpy only through the optional `PoseWriter` and the live node values.
-A diverging simulation (or any physics error while stepping) stops the run with a report.
+A diverging simulation, or any physics or motion-network error while stepping, stops the run
+with a report.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from node_tree.errors import NodeTreeError
 from node_tree.graph import Graph
 from node_tree.network import compile_graph
 from physics.character import Character
@@ -140,8 +142,8 @@ class SimulationRunner:
         self.resume()
         try:
             self.sim.tick()
-        except PhysicsError as error:  # SimulationDivergedError, ControlError
-            self.error = str(error)
+        except (PhysicsError, NodeTreeError) as error:  # diverged, ControlError, a node's
+            self.error = str(error)  # EvaluationError: the run ends with the report
             self.pause()
             return self.report()
         self.ticks += 1

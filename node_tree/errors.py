@@ -40,6 +40,12 @@ class UnknownChannelError(GraphError):
     """A control or feedback channel name that is not declared."""
 
 
+class EvaluationError(GraphError):
+    """A node whose value cannot be computed at a time, e.g. a period far below the time's
+    resolution: names the node and the time. Raised while a network runs, so a run (take,
+    search rollout) ends with it instead of an untyped arithmetic error."""
+
+
 class ParameterError(NodeTreeError, ValueError):
     """An exposed parameter that does not exist, or a vector of the wrong length or bounds."""
 

@@ -23,6 +23,7 @@ from .errors import (
     UnknownChannelError,
 )
 from .kinds import GROUP_KINDS, KINDS, NodeKind, control_target_kind
+from .text import EXCERPT_LIMIT, excerpt
 
 
 @dataclass
@@ -125,12 +126,13 @@ class Graph:
         for node in self.nodes:
             if node.id == node_id:
                 return node
-        raise GraphError(f"no node '{node_id}'", nodes=(node_id,))
+        raise GraphError(f"no node {excerpt(node_id)}", nodes=(node_id,))
 
     def add(self, node_id: str, kind: str, label: str = "", **properties) -> Node:
         """Add a node with the kind's default properties, overridden by `properties`."""
         if kind not in KINDS:
-            raise GraphError(f"node '{node_id}': unknown node kind '{kind}'", nodes=(node_id,))
+            raise GraphError(f"node {excerpt(node_id)}: unknown node kind "
+                             f"{excerpt(kind)}", nodes=(node_id,))
         values = {p.name: copy.deepcopy(p.default) for p in KINDS[kind].properties}
         values.update(properties)
         node = Node(node_id, kind, values, label)
@@ -244,11 +246,19 @@ def _split(address: str) -> tuple[str, str | None]:
     return address, None
 
 
+def _link_text(link: Link) -> str:
+    """A link's text for a message: cut when its node names are huge."""
+    text = link.describe()
+    if len(text) <= 2 * EXCERPT_LIMIT:
+        return text
+    return f"{text[:EXCERPT_LIMIT]}... ({len(text)} characters)"
+
+
 def kind_of(node: Node) -> NodeKind:
     try:
         return KINDS[node.kind]
     except KeyError:
-        raise GraphError(f"node '{node.id}': unknown node kind '{node.kind}'",
+        raise GraphError(f"node {excerpt(node.id)}: unknown node kind {excerpt(node.kind)}",
                          nodes=(node.id,)) from None
 
 
@@ -260,7 +270,7 @@ def _sockets(graph: Graph, node: Node, direction: str) -> list[tuple[str, str, b
         if node.kind == "Group":
             group = graph.groups.get(group_name)
             if group is None:
-                raise GraphError(f"node '{node.id}': no saved group '{group_name}'",
+                raise GraphError(f"node {excerpt(node.id)}: no saved group {excerpt(group_name)}",
                                  nodes=(node.id,))
             interface = group.inputs if direction == "in" else group.outputs
             return [(name, sock_kind, True, False) for name, sock_kind in interface]
@@ -291,7 +301,7 @@ def validate(graph: Graph) -> list[str]:
         if not node_id:
             raise GraphError("a node has an empty id")
         if node_id in seen:
-            raise GraphError(f"node id '{node_id}' is used twice", nodes=(node_id,))
+            raise GraphError(f"node id {excerpt(node_id)} is used twice", nodes=(node_id,))
         seen.add(node_id)
     nodes = {node.id: node for node in graph.nodes}
     inputs = {node.id: _sockets(graph, node, "in") for node in graph.nodes}
@@ -303,16 +313,17 @@ def validate(graph: Graph) -> list[str]:
     for link in graph.links:
         if link.from_node not in nodes or link.to_node not in nodes:
             missing = link.from_node if link.from_node not in nodes else link.to_node
-            raise GraphError(f"link {link.describe()}: no node '{missing}' (dangling link)",
+            raise GraphError(f"link {_link_text(link)}: no node {excerpt(missing)} (dangling link)",
                              nodes=(missing,))
         if link.from_socket not in {s[0] for s in outputs[link.from_node]}:
             raise GraphError(
-                f"link {link.describe()}: node '{link.from_node}' has no output "
-                f"'{link.from_socket}'", nodes=(link.from_node,), sockets=(link.from_socket,))
+                f"link {_link_text(link)}: node {excerpt(link.from_node)} has no output "
+                f"{excerpt(link.from_socket)}", nodes=(link.from_node,),
+                sockets=(link.from_socket,))
         if link.to_socket not in {s[0] for s in inputs[link.to_node]}:
             raise GraphError(
-                f"link {link.describe()}: node '{link.to_node}' has no input "
-                f"'{link.to_socket}'", nodes=(link.to_node,), sockets=(link.to_socket,))
+                f"link {_link_text(link)}: node {excerpt(link.to_node)} has no input "
+                f"{excerpt(link.to_socket)}", nodes=(link.to_node,), sockets=(link.to_socket,))
         incoming.setdefault((link.to_node, link.to_socket), []).append(link)
 
     order = _topological_order(graph, nodes)
@@ -324,17 +335,19 @@ def validate(graph: Graph) -> list[str]:
             links = incoming.get((node_id, name), [])
             if len(links) > 1 and not variadic:
                 raise GraphError(
-                    f"node '{node_id}': input '{name}' has {len(links)} links; it takes one",
+                    f"node {excerpt(node_id)}: input {excerpt(name)} has {len(links)} links; it "
+                    "takes one",
                     nodes=(node_id,), sockets=(name,))
             if not links and required:
-                raise MissingInputError(f"node '{node_id}': required input '{name}' is not "
+                raise MissingInputError(f"node {excerpt(node_id)}: required input "
+                                        f"{excerpt(name)} is not "
                                         f"linked", nodes=(node_id,), sockets=(name,))
             for link in links:
                 source_kind = kinds[(link.from_node, link.from_socket)]
                 if source_kind not in ACCEPTS[sock_kind]:
                     raise SocketKindError(
-                        f"link {link.describe()}: a {source_kind} output cannot feed the "
-                        f"{sock_kind} input '{name}' of '{node_id}'",
+                        f"link {_link_text(link)}: a {source_kind} output cannot feed the "
+                        f"{sock_kind} input {excerpt(name)} of {excerpt(node_id)}",
                         nodes=(link.from_node, node_id), sockets=(link.from_socket, name))
                 linked_kinds.append(source_kind)
             if not links:
@@ -386,7 +399,8 @@ def _require_timed_step(graph, nodes, incoming, node_id: str) -> None:
         source = nodes[upstream[0].from_node] if upstream else None
     if source is None or source.kind not in ("StepFunction", "GaitClock", "GroupInput"):
         raise GraphError(
-            f"node '{node_id}': its step must come from a StepFunction or GaitClock (possibly "
+            f"node {excerpt(node_id)}: its step must come from a StepFunction or GaitClock "
+            "(possibly "
             f"through Not), so each step's start and end are known", nodes=(node_id,),
             sockets=("step",))
 
@@ -394,35 +408,37 @@ def _require_timed_step(graph, nodes, incoming, node_id: str) -> None:
 def _validate_targets(node: Node, value_kind: str | None) -> None:
     targets = node.properties.get("targets") or ()
     if not targets:
-        raise GraphError(f"node '{node.id}': a ControlOutput needs at least one target",
+        raise GraphError(f"node {excerpt(node.id)}: a ControlOutput needs at least one target",
                          nodes=(node.id,))
     for index, target in enumerate(targets):
-        where = f"node '{node.id}' target {index}"
+        where = f"node {excerpt(node.id)} target {index}"
         channel = target.get("channel")
         if channel not in CONTROL_CHANNELS:
-            raise UnknownChannelError(f"{where}: unknown control channel '{channel}'",
+            raise UnknownChannelError(f"{where}: unknown control channel {excerpt(channel)}",
                                       nodes=(node.id,), sockets=("value",))
         spec = CONTROL_CHANNELS[channel]
         component = target.get("component") or None
         if component is not None and (spec.kind != "vector" or component not in COMPONENTS):
-            raise GraphError(f"{where}: channel '{channel}' has no component '{component}'",
+            raise GraphError(f"{where}: channel {excerpt(channel)} has no component "
+                             f"{excerpt(component)}",
                              nodes=(node.id,))
         if spec.target in ("joint", "body") and not target.get("target"):
-            raise GraphError(f"{where}: channel '{channel}' needs a target {spec.target}",
+            raise GraphError(f"{where}: channel {excerpt(channel)} needs a target {spec.target}",
                              nodes=(node.id,))
         if spec.target == "none" and target.get("target"):
-            raise GraphError(f"{where}: channel '{channel}' takes no target, got "
-                             f"'{target['target']}'", nodes=(node.id,))
+            raise GraphError(f"{where}: channel {excerpt(channel)} takes no target, got "
+                             f"{excerpt(target['target'])}", nodes=(node.id,))
         wanted = control_target_kind(target)
         if value_kind is not None and value_kind not in ACCEPTS[wanted] and not (
                 wanted == "vector" and value_kind == "vector"):
             raise SocketKindError(
-                f"{where}: a {value_kind} value cannot drive the {wanted} channel '{channel}'",
+                f"{where}: a {value_kind} value cannot drive the {wanted} channel "
+                f"{excerpt(channel)}",
                 nodes=(node.id,), sockets=("value",))
         scale = target.get("scale", 1.0)
         numbers = scale if isinstance(scale, (list, tuple)) else [scale]
         if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in numbers):
-            raise GraphError(f"{where}: scale must be finite numbers, got {scale!r}",
+            raise GraphError(f"{where}: scale must be finite numbers, got {excerpt(scale)}",
                              nodes=(node.id,))
 
 
@@ -430,39 +446,43 @@ def _validate_properties(node: Node) -> None:
     if node.kind == "Feedback":
         channel = node.properties.get("channel")
         if channel not in FEEDBACK_CHANNELS:
-            raise UnknownChannelError(f"node '{node.id}': unknown feedback channel '{channel}'",
+            raise UnknownChannelError(f"node {excerpt(node.id)}: unknown feedback channel "
+                                      f"{excerpt(channel)}",
                                       nodes=(node.id,))
         component = node.properties.get("component") or ""
         if component and (component not in COMPONENTS
                           or FEEDBACK_CHANNELS[channel].kind != "vector"):
-            raise GraphError(f"node '{node.id}': feedback channel '{channel}' has no "
-                             f"component '{component}'", nodes=(node.id,))
+            raise GraphError(f"node {excerpt(node.id)}: feedback channel {excerpt(channel)} has no "
+                             f"component {excerpt(component)}", nodes=(node.id,))
     elif node.kind == "StepFunction":
         keys = node.properties.get("keys") or ()
         if len(keys) < 1:
-            raise GraphError(f"node '{node.id}': a step function needs a key", nodes=(node.id,))
+            raise GraphError(f"node {excerpt(node.id)}: a step function needs a "
+                             "key", nodes=(node.id,))
         times = [k[0] for k in keys]
         if any(b <= a for a, b in zip(times, times[1:], strict=False)):
-            raise GraphError(f"node '{node.id}': step times must increase, got {times}",
+            raise GraphError(f"node {excerpt(node.id)}: step times must increase, got "
+                             f"{excerpt(times)}",
                              nodes=(node.id,))
         if any(k[1] not in (0, 1, 0.0, 1.0, True, False) for k in keys):
-            raise GraphError(f"node '{node.id}': step levels must be 0 or 1", nodes=(node.id,))
+            raise GraphError(f"node {excerpt(node.id)}: step levels must be 0 or "
+                             "1", nodes=(node.id,))
     elif node.kind == "Trajectory":
         splines = node.properties.get("splines") or ()
         if len(splines) not in (1, 3):
-            raise GraphError(f"node '{node.id}': a trajectory has 1 or 3 splines, got "
+            raise GraphError(f"node {excerpt(node.id)}: a trajectory has 1 or 3 splines, got "
                              f"{len(splines)}", nodes=(node.id,))
     elif node.kind == "SampledTrajectory":
         samples = node.properties.get("samples") or ()
         if not samples or not node.properties.get("rate", 0) > 0:
-            raise GraphError(f"node '{node.id}': needs samples and a positive rate",
+            raise GraphError(f"node {excerpt(node.id)}: needs samples and a positive rate",
                              nodes=(node.id,))
     elif node.kind == "Constant":
         value = node.properties.get("value")
         numbers = value if isinstance(value, (list, tuple)) else [value]
         if len(numbers) not in (1, 3) or not all(
                 isinstance(v, (int, float)) and math.isfinite(v) for v in numbers):
-            raise GraphError(f"node '{node.id}': value must be a finite number or 3 numbers",
+            raise GraphError(f"node {excerpt(node.id)}: value must be a finite number or 3 numbers",
                              nodes=(node.id,))
 
 
@@ -489,20 +509,52 @@ def _check_interface(group: Group) -> None:
             inside = tuple(tuple(pair) for pair in node.properties.get("interface", ()))
             if inside != tuple(tuple(pair) for pair in declared):
                 raise GraphError(
-                    f"group '{group.name}': its {kind} node '{node.id}' has sockets "
+                    f"group {excerpt(group.name)}: its {kind} node {excerpt(node.id)} has sockets "
                     f"{[name for name, _ in inside]} but the group declares "
                     f"{[name for name, _ in declared]}", nodes=(node.id,))
+
+
+MAX_INLINED_NODES = 100_000  # far above any controller; nested groups multiply
+
+
+def inlined_node_count(graph: Graph) -> int:
+    """How many nodes `inline_groups` would make, computed without making them (each group
+    counted once), so a file whose nested groups multiply fails before the work explodes."""
+    counts: dict[str, int] = {}
+
+    def count(nodes: list[Node], depth: int) -> int:
+        if depth > 16:
+            raise GraphError("groups nest more than 16 deep (a group containing itself?)")
+        total = 0
+        for node in nodes:
+            if node.kind in ("GroupInput", "GroupOutput") and depth:
+                continue
+            name = node.properties.get("group") if node.kind == "Group" else None
+            group = graph.groups.get(name) if isinstance(name, str) else None
+            if group is None:
+                total += 1  # not a group instance (or an unknown group, reported later)
+                continue
+            if name not in counts:
+                counts[name] = count(group.graph.nodes, depth + 1)
+            total += counts[name]
+        return total
+
+    return count(graph.nodes, 0)
 
 
 def inline_groups(graph: Graph, depth: int = 0) -> Graph:
     """The graph with every Group node replaced by a copy of its saved sub-network.
 
-    Inner nodes are named "<group node>/<inner node>", so errors still say where they are.
+    Inner nodes are named "<group node>/<inner node>", so errors still say where they are. A
+    group input linked straight to a group output passes the outside link through. More than
+    MAX_INLINED_NODES nodes in all is a GraphError naming the group node that makes most.
     """
     if depth > 16:
         raise GraphError("groups nest more than 16 deep (a group containing itself?)")
     if not any(node.kind == "Group" for node in graph.nodes):
         return graph
+    if depth == 0:
+        _check_inlined_size(graph)
     result = Graph(name=graph.name, description=graph.description, groups=graph.groups,
                    exposed=list(graph.exposed))
     inner_graphs: dict[str, Graph] = {}
@@ -512,8 +564,8 @@ def inline_groups(graph: Graph, depth: int = 0) -> Graph:
             continue
         group = graph.groups.get(node.properties.get("group"))
         if group is None:
-            raise GraphError(f"node '{node.id}': no saved group "
-                             f"'{node.properties.get('group')}'", nodes=(node.id,))
+            raise GraphError(f"node {excerpt(node.id)}: no saved group "
+                             f"{excerpt(node.properties.get('group'))}", nodes=(node.id,))
         _check_interface(group)
         inner = inline_groups(Graph(nodes=group.graph.nodes, links=group.graph.links,
                                     groups=graph.groups), depth + 1)
@@ -532,31 +584,67 @@ def inline_groups(graph: Graph, depth: int = 0) -> Graph:
             result.links.append(Link(prefix + link.from_node, link.from_socket,
                                      prefix + link.to_node, link.to_socket))
 
-    def boundary(node_id: str, socket: str, side: str) -> list[tuple[str, str]]:
-        """Inside ends of a group socket: what feeds a GroupOutput socket, or what a
-        GroupInput socket feeds."""
+    incoming: dict[tuple[str, str], list[tuple[str, str]]] = {}
+    for link in graph.links:
+        incoming.setdefault((link.to_node, link.to_socket), []).append(
+            (link.from_node, link.from_socket))
+
+    def sources_of(node_id: str, socket: str, seen: frozenset) -> list[tuple[str, str]]:
+        """The real outputs behind a group node's output: what feeds its GroupOutput socket
+        inside, and through a pass-through (GroupInput straight to GroupOutput) what feeds
+        the group node's input outside."""
+        if (node_id, socket) in seen:
+            raise CycleError(f"group node {excerpt(node_id)}: its output {excerpt(socket)} "
+                             f"passes through the group back to itself (a cycle)",
+                             nodes=(node_id,), sockets=(socket,))
         inner = inner_graphs[node_id]
         kinds = {n.id: n.kind for n in inner.nodes}
-        prefix = f"{node_id}/"
-        if side == "out":
-            return [(prefix + k.from_node, k.from_socket) for k in inner.links
-                    if kinds.get(k.to_node) == "GroupOutput" and k.to_socket == socket]
-        return [(prefix + k.to_node, k.to_socket) for k in inner.links
-                if kinds.get(k.from_node) == "GroupInput" and k.from_socket == socket]
+        found = []
+        for k in inner.links:
+            if kinds.get(k.to_node) != "GroupOutput" or k.to_socket != socket:
+                continue
+            if kinds.get(k.from_node) != "GroupInput":
+                found.append((f"{node_id}/{k.from_node}", k.from_socket))
+                continue
+            for outer in incoming.get((node_id, k.from_socket), []):
+                found.extend(sources_of(*outer, seen | {(node_id, socket)})
+                             if outer[0] in inner_graphs else [outer])
+        return found
+
+    def boundary_in(node_id: str, socket: str) -> list[tuple[str, str]]:
+        """What a group node's input feeds inside (pass-throughs left to the outputs)."""
+        inner = inner_graphs[node_id]
+        kinds = {n.id: n.kind for n in inner.nodes}
+        return [(f"{node_id}/{k.to_node}", k.to_socket) for k in inner.links
+                if kinds.get(k.from_node) == "GroupInput" and k.from_socket == socket
+                and kinds.get(k.to_node) != "GroupOutput"]
 
     for link in graph.links:
-        sources = [(link.from_node, link.from_socket)]
-        if link.from_node in inner_graphs:
-            sources = boundary(link.from_node, link.from_socket, "out")
-            if not sources:
-                raise MissingInputError(
-                    f"group node '{link.from_node}': its output '{link.from_socket}' is not "
-                    f"linked inside the group", nodes=(link.from_node,),
-                    sockets=(link.from_socket,))
         targets = [(link.to_node, link.to_socket)]
         if link.to_node in inner_graphs:
-            targets = boundary(link.to_node, link.to_socket, "in")
+            targets = boundary_in(link.to_node, link.to_socket)
+        sources = [(link.from_node, link.from_socket)]
+        if link.from_node in inner_graphs:
+            sources = sources_of(link.from_node, link.from_socket, frozenset())
+            if not sources:
+                raise MissingInputError(
+                    f"group node {excerpt(link.from_node)}: its output "
+                    f"{excerpt(link.from_socket)} is not linked inside the group, or passes "
+                    f"through an input that is not linked", nodes=(link.from_node,),
+                    sockets=(link.from_socket,))
         for from_node, from_socket in sources:
             for to_node, to_socket in targets:
                 result.links.append(Link(from_node, from_socket, to_node, to_socket))
     return result
+
+
+def _check_inlined_size(graph: Graph) -> None:
+    total = inlined_node_count(graph)
+    if total <= MAX_INLINED_NODES:
+        return
+    sizes = [(inlined_node_count(Graph(nodes=[node], groups=graph.groups)), node.id)
+             for node in graph.nodes if node.kind == "Group"]
+    size, node_id = max(sizes, key=lambda item: item[0])  # the first of the largest
+    raise GraphError(f"the groups inline to {total} nodes, more than {MAX_INLINED_NODES}: "
+                     f"group node {excerpt(node_id)} alone makes {size} (nested groups "
+                     f"multiply)", nodes=(node_id,))

@@ -102,6 +102,7 @@ from .spline import (
     Keyframe,
     Spline,
 )
+from .text import EXCERPT_LIMIT, excerpt
 
 __all__ = [
     "MIGRATIONS",
@@ -145,6 +146,8 @@ _MAX_GROUP_DEPTH = 16  # inline_groups' limit
 def _member(path: str, name: object) -> str:
     """`$.a.b`, or `$.a["b c"]` for names that are not identifiers."""
     name = str(name)
+    if len(name) > EXCERPT_LIMIT:  # a path stays one readable line: the name's start only
+        return f"{path}[{json.dumps(name[:EXCERPT_LIMIT])}... ({len(name)} characters)]"
     return f"{path}.{name}" if _IDENTIFIER.fullmatch(name) else f"{path}[{json.dumps(name)}]"
 
 
@@ -154,7 +157,7 @@ def _describe(value: object) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (int, float)):
-        return f"the number {value!r}"
+        return f"the number {excerpt(value)}"
     if isinstance(value, str):
         return f"the string {json.dumps(value)[:40]}"
     if isinstance(value, list):
@@ -189,11 +192,11 @@ def _fields(value: object, path: str, fields: tuple[str, ...],
         raise FormatError(_member(path, duplicates[0]), "key given twice")
     for name in fields:
         if name not in value and name not in optional:
-            raise FormatError(_member(path, name), f"missing field '{name}'")
+            raise FormatError(_member(path, name), f"missing field {excerpt(name)}")
     for name in value:
         if name not in fields:
             raise FormatError(_member(path, name),
-                              f"unknown field '{name}'; expected {', '.join(fields)}")
+                              f"unknown field {excerpt(name)}; expected {', '.join(fields)}")
     return value
 
 
@@ -224,7 +227,7 @@ def _number(value: object, path: str) -> float:
     except OverflowError:
         number = math.inf
     if not math.isfinite(number):
-        raise FormatError(path, f"expected a finite number, got {value!r}")
+        raise FormatError(path, f"expected a finite number, got {excerpt(value)}")
     return number
 
 
@@ -268,21 +271,21 @@ def _out_number(value: object, path: str) -> float | int:
         try:
             value = float(value)  # numpy scalars
         except (TypeError, ValueError):
-            raise FormatError(path, f"cannot write {value!r} as a number") from None
+            raise FormatError(path, f"cannot write {excerpt(value)} as a number") from None
     if isinstance(value, float) and not math.isfinite(value):
-        raise FormatError(path, f"cannot write the non-finite number {value!r}")
+        raise FormatError(path, f"cannot write the non-finite number {excerpt(value)}")
     return float(value)
 
 
 def _out_vector(value: object, path: str) -> list[float]:
     if not isinstance(value, (list, tuple)) or len(value) != 3:
-        raise FormatError(path, f"cannot write {value!r} as an [x, y, z] vector")
+        raise FormatError(path, f"cannot write {excerpt(value)} as an [x, y, z] vector")
     return [_out_number(v, f"{path}[{i}]") for i, v in enumerate(value)]
 
 
 def _out_sequence(value: object, path: str) -> list | tuple:
     if not isinstance(value, (list, tuple)):
-        raise FormatError(path, f"cannot write {value!r} as an array")
+        raise FormatError(path, f"cannot write {excerpt(value)} as an array")
     return value
 
 
@@ -365,7 +368,7 @@ def _record_schema(fields: tuple[_Field, ...]) -> dict:
 
 def _write_spline(spline: object, path: str) -> dict:
     if not isinstance(spline, Spline):
-        raise FormatError(path, f"cannot write {spline!r} as a spline")
+        raise FormatError(path, f"cannot write {excerpt(spline)} as a spline")
     keys_path = _member(path, "keyframes")
     cycles = spline.cycles
     return {
@@ -477,7 +480,7 @@ def _write_steps(value: object, path: str, decl: PropertyDecl) -> list:
         where = f"{path}[{index}]"
         pair = _out_sequence(key, where)
         if len(pair) != 2:
-            raise FormatError(where, f"cannot write {key!r} as a [time, level] key")
+            raise FormatError(where, f"cannot write {excerpt(key)} as a [time, level] key")
         keys.append([_out_number(pair[0], f"{where}[0]"), _out_number(pair[1], f"{where}[1]")])
     return keys
 
@@ -490,10 +493,10 @@ def _read_steps(value: object, path: str, decl: PropertyDecl) -> tuple:
         time = _number(pair[0], f"{where}[0]")
         level = _number(pair[1], f"{where}[1]")
         if level not in (0.0, 1.0):
-            raise FormatError(f"{where}[1]", f"a step level is 0 or 1, got {pair[1]!r}")
+            raise FormatError(f"{where}[1]", f"a step level is 0 or 1, got {excerpt(pair[1])}")
         if keys and not time > keys[-1][0]:
-            raise FormatError(f"{where}[0]", f"step times must increase: {time!r} follows "
-                                             f"{keys[-1][0]!r}")
+            raise FormatError(f"{where}[0]", f"step times must increase: {excerpt(time)} follows "
+                                             f"{excerpt(keys[-1][0])}")
         keys.append((time, level))
     return tuple(keys)
 
@@ -503,10 +506,10 @@ def _write_targets(value: object, path: str, decl: PropertyDecl) -> list:
     for index, target in enumerate(_out_sequence(value, path)):
         where = f"{path}[{index}]"
         if not isinstance(target, dict):
-            raise FormatError(where, f"cannot write {target!r} as a control target")
+            raise FormatError(where, f"cannot write {excerpt(target)} as a control target")
         for name in target:
             if name not in _TARGET_FIELDS:
-                raise FormatError(_member(where, name), f"unknown target field '{name}'")
+                raise FormatError(_member(where, name), f"unknown target field {excerpt(name)}")
         if "channel" not in target:
             raise FormatError(_member(where, "channel"), "a control target needs a channel")
         targets.append({
@@ -545,7 +548,7 @@ def _write_interface(value: object, path: str, decl: PropertyDecl | None = None)
         where = f"{path}[{index}]"
         pair = _out_sequence(socket, where)
         if len(pair) != 2:
-            raise FormatError(where, f"cannot write {socket!r} as a [name, kind] socket")
+            raise FormatError(where, f"cannot write {excerpt(socket)} as a [name, kind] socket")
         sockets.append([str(pair[0]), str(pair[1])])
     return sockets
 
@@ -558,7 +561,7 @@ def _read_interface(value: object, path: str, decl: PropertyDecl | None = None) 
         pair = _array(item, where, 2)
         name = _string(pair[0], f"{where}[0]", nonempty=True)
         if name in names:
-            raise FormatError(f"{where}[0]", f"socket name '{name}' is used twice")
+            raise FormatError(f"{where}[0]", f"socket name {excerpt(name)} is used twice")
         names.add(name)
         sockets.append((name, _choice(pair[1], f"{where}[1]", SOCKET_KINDS)))
     return tuple(sockets)
@@ -566,19 +569,19 @@ def _read_interface(value: object, path: str, decl: PropertyDecl | None = None) 
 
 def _write_enum(value: object, path: str, decl: PropertyDecl) -> str:
     if not isinstance(value, str):
-        raise FormatError(path, f"cannot write {value!r} as one of {decl.choices}")
+        raise FormatError(path, f"cannot write {excerpt(value)} as one of {decl.choices}")
     return value
 
 
 def _write_string(value: object, path: str, decl: PropertyDecl) -> str:
     if not isinstance(value, str):
-        raise FormatError(path, f"cannot write {value!r} as a string")
+        raise FormatError(path, f"cannot write {excerpt(value)} as a string")
     return value
 
 
 def _write_bool(value: object, path: str, decl: PropertyDecl) -> bool:
     if value not in (True, False):  # numpy bools too
-        raise FormatError(path, f"cannot write {value!r} as true or false")
+        raise FormatError(path, f"cannot write {excerpt(value)} as true or false")
     return bool(value)
 
 
@@ -588,7 +591,7 @@ def _write_int(value: object, path: str, decl: PropertyDecl) -> int:
     except (TypeError, ValueError, OverflowError):
         whole = False
     if not whole:
-        raise FormatError(path, f"cannot write {value!r} as a whole number")
+        raise FormatError(path, f"cannot write {excerpt(value)} as a whole number")
     return int(value)
 
 
@@ -634,7 +637,7 @@ def _property_type(decl: PropertyDecl, path: str) -> _PropertyType:
     try:
         return PROPERTY_TYPES[decl.type]
     except KeyError:
-        raise FormatError(path, f"property type '{decl.type}' has no JSON form") from None
+        raise FormatError(path, f"property type {excerpt(decl.type)} has no JSON form") from None
 
 
 # -- writing ----------------------------------------------------------------------------------
@@ -657,6 +660,7 @@ def graph_to_dict(graph: Graph) -> dict:
                        "low": _out_number(p.low, f"$.exposed[{i}].low"),
                        "high": _out_number(p.high, f"$.exposed[{i}].high")}
                       for i, p in enumerate(graph.exposed)]
+    _check_text(out)  # a lone surrogate would fail only as the text is encoded
     return out
 
 
@@ -683,7 +687,7 @@ def _write_body(graph: Graph, path: str) -> dict:
 def _write_frame(frame: Frame, path: str) -> dict:
     size = _write_location(frame.size, f"{path}.size", "[width, height] size")
     if min(size) < 0:
-        raise FormatError(f"{path}.size", f"cannot write the negative size {size!r}")
+        raise FormatError(f"{path}.size", f"cannot write the negative size {excerpt(size)}")
     label_size = _write_int(frame.label_size, f"{path}.label_size", None)
     if not LABEL_SIZES[0] <= label_size <= LABEL_SIZES[1]:
         raise FormatError(f"{path}.label_size", f"a label size is {LABEL_SIZES[0]} to "
@@ -697,12 +701,12 @@ def _write_frame(frame: Frame, path: str) -> dict:
 def _write_node(node: Node, path: str) -> dict:
     kind = KINDS.get(node.kind)
     if kind is None:
-        raise FormatError(_member(path, "kind"), f"unknown node kind '{node.kind}'")
+        raise FormatError(_member(path, "kind"), f"unknown node kind {excerpt(node.kind)}")
     declared = {decl.name: decl for decl in kind.properties}
     for name in node.properties:
         if name not in declared:
             raise FormatError(_member(_member(path, "properties"), name),
-                              f"'{name}' is not a property of {node.kind}")
+                              f"{excerpt(name)} is not a property of {node.kind}")
     properties = {}
     for decl in kind.properties:
         where = _member(_member(path, "properties"), decl.name)
@@ -717,7 +721,7 @@ def _write_node(node: Node, path: str) -> dict:
 
 def _write_location(value: object, path: str, what: str = "[x, y] location") -> list[float]:
     if not isinstance(value, (list, tuple)) or len(value) != 2:
-        raise FormatError(path, f"cannot write {value!r} as an {what}")
+        raise FormatError(path, f"cannot write {excerpt(value)} as an {what}")
     return [_out_number(v, f"{path}[{i}]") for i, v in enumerate(value)]
 
 
@@ -811,6 +815,7 @@ def graph_from_dict(data: object, validate: bool = True) -> Graph:
 
     Raises only FormatError, whose `path` is the JSON path of the first problem.
     """
+    _check_text(data)
     try:
         graph = _read_graph(migrate(data))
         if validate:
@@ -823,6 +828,40 @@ def graph_from_dict(data: object, validate: bool = True) -> Graph:
     except Exception as error:  # noqa: BLE001 - the contract: a FormatError, never another
         raise FormatError("$", f"cannot read the controller: {type(error).__name__}: "
                                f"{error}") from None
+
+
+def _check_text(data: object) -> None:
+    """No string (value or key) holds a lone surrogate: JSON's `\\ud800` escape and the
+    bytes ed a0 80 both read as one, and such a string can be neither saved as UTF-8 nor
+    given to Blender. Walked without recursion, so deep nesting is no RecursionError."""
+    pending: list[tuple[object, str]] = [(data, "$")]
+    while pending:
+        value, path = pending.pop()
+        if isinstance(value, str):
+            if not _encodes(value):
+                raise FormatError(path, f"the string {excerpt(value)} holds a lone surrogate "
+                                        f"(not a Unicode character)")
+        elif isinstance(value, dict):  # children pushed last first: found in file order
+            for key in value:
+                if isinstance(key, str) and not _encodes(key):
+                    raise FormatError(_member(path, key), f"the key {excerpt(key)} holds a "
+                                                          f"lone surrogate (not a Unicode "
+                                                          f"character)")
+            pending.extend(reversed([(item, _member(path, key))
+                                     for key, item in value.items()]))
+        elif isinstance(value, (list, tuple)):
+            pending.extend(reversed([(item, f"{path}[{index}]")
+                                     for index, item in enumerate(value)]))
+
+
+def _encodes(text: str) -> bool:
+    if text.isascii():
+        return True
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
 
 
 def _read_graph(data: dict) -> Graph:
@@ -839,7 +878,7 @@ def _read_graph(data: dict) -> Graph:
         fields = _fields(item, where, _EXPOSED_FIELDS)
         node = _string(fields["node"], f"{where}.node")
         if node not in ids:
-            raise FormatError(f"{where}.node", f"no node '{node}'")
+            raise FormatError(f"{where}.node", f"no node {excerpt(node)}")
         parameter = ExposedParameter(node, _string(fields["path"], f"{where}.path"),
                                      _number(fields["low"], f"{where}.low"),
                                      _number(fields["high"], f"{where}.high"))
@@ -856,7 +895,7 @@ def _read_nodes(value: object, path: str) -> list[Node]:
         data = _fields(item, where, _NODE_FIELDS, _NODE_OPTIONAL)
         node_id = _string(data["id"], f"{where}.id", nonempty=True)
         if node_id in first_at:
-            raise FormatError(f"{where}.id", f"node id '{node_id}' is used twice (first at "
+            raise FormatError(f"{where}.id", f"node id {excerpt(node_id)} is used twice (first at "
                                              f"{path}[{first_at[node_id]}])")
         first_at[node_id] = index
         kind_name = data["kind"]
@@ -877,12 +916,12 @@ def _read_nodes(value: object, path: str) -> list[Node]:
         for decl in kind.properties:
             if decl.name not in raw:
                 raise FormatError(_member(props_path, decl.name),
-                                  f"missing property '{decl.name}' of {kind_name}")
+                                  f"missing property {excerpt(decl.name)} of {kind_name}")
         for name in raw:
             if name not in declared:
                 known = ", ".join(declared) or "none"
                 raise FormatError(_member(props_path, name),
-                                  f"{kind_name} has no property '{name}' (its properties: "
+                                  f"{kind_name} has no property {excerpt(name)} (its properties: "
                                   f"{known})")
         for decl in kind.properties:
             prop_path = _member(props_path, decl.name)
@@ -916,7 +955,7 @@ def _read_links(value: object, path: str, nodes: list[Node]) -> list[Link]:
             node = _string(pair[0], f"{end_path}[0]", nonempty=True)
             socket = _string(pair[1], f"{end_path}[1]", nonempty=True)
             if node not in ids:
-                raise FormatError(end_path, f"no node '{node}' (dangling link)")
+                raise FormatError(end_path, f"no node {excerpt(node)} (dangling link)")
             ends += [node, socket]
         via = tuple(_string(r, f"{where}.via[{i}]", nonempty=True)
                     for i, r in enumerate(_array(data.get("via", []), f"{where}.via")))
@@ -930,7 +969,7 @@ def _read_pair(value: object, path: str, minimum: float | None = None) -> tuple[
     for index, number in enumerate(numbers):
         if minimum is not None and number < minimum:
             raise FormatError(f"{path}[{index}]", f"expected a number >= {minimum:g}, got "
-                                                  f"{number!r}")
+                                                  f"{excerpt(number)}")
     return numbers
 
 
@@ -939,7 +978,8 @@ def _read_layout_id(value: object, path: str, taken: dict[str, str]) -> str:
     all in one name space)."""
     layout_id = _string(value, path, nonempty=True)
     if layout_id in taken:
-        raise FormatError(path, f"id '{layout_id}' is used twice (first at {taken[layout_id]})")
+        raise FormatError(path, f"id {excerpt(layout_id)} is used twice (first at "
+                                f"{taken[layout_id]})")
     taken[layout_id] = path.rsplit(".", 1)[0]
     return layout_id
 
@@ -969,14 +1009,14 @@ def _read_frames(value: object, path: str, nodes: list[Node],
     index_of = {frame.id: index for index, frame in enumerate(frames)}
     for index, frame in enumerate(frames):
         if frame.parent is not None and frame.parent not in index_of:
-            raise FormatError(f"{path}[{index}].parent", f"no frame '{frame.parent}'")
+            raise FormatError(f"{path}[{index}].parent", f"no frame {excerpt(frame.parent)}")
     for index, frame in enumerate(frames):
         chain, current = [frame.id], frame.parent
         while current is not None and current not in chain:
             chain.append(current)
             current = frames[index_of[current]].parent
         if current == frame.id:
-            shown = " -> ".join(f"'{f}'" for f in [*chain, frame.id])
+            shown = " -> ".join(f"{excerpt(f)}" for f in [*chain, frame.id])
             raise FormatError(f"{path}[{index}].parent", f"frames {shown} are inside each "
                                                          f"other (a cycle of parents)")
     node_ids = {node.id for node in nodes}
@@ -985,11 +1025,11 @@ def _read_frames(value: object, path: str, nodes: list[Node],
         for position, node_id in enumerate(frame.nodes):
             where = f"{path}[{index}].nodes[{position}]"
             if node_id not in node_ids:
-                hint = (f"; '{node_id}' is a frame: a nested frame names its parent instead"
+                hint = (f"; {excerpt(node_id)} is a frame: a nested frame names its parent instead"
                         if node_id in index_of else "")
-                raise FormatError(where, f"no node '{node_id}'{hint}")
+                raise FormatError(where, f"no node {excerpt(node_id)}{hint}")
             if node_id in first_in:
-                raise FormatError(where, f"node '{node_id}' is already in a frame (at "
+                raise FormatError(where, f"node {excerpt(node_id)} is already in a frame (at "
                                          f"{first_in[node_id]}); a node is in one frame")
             first_in[node_id] = where
     return frames
@@ -1005,7 +1045,7 @@ def _read_reroutes(value: object, path: str, frames: list[Frame],
         reroute_id = _read_layout_id(data["id"], f"{where}.id", taken)
         parent = _read_parent(data["parent"], f"{where}.parent")
         if parent is not None and parent not in frame_ids:
-            raise FormatError(f"{where}.parent", f"no frame '{parent}'")
+            raise FormatError(f"{where}.parent", f"no frame {excerpt(parent)}")
         reroutes.append(Reroute(reroute_id, _read_pair(data["location"], f"{where}.location"),
                                 parent))
     return reroutes
@@ -1020,18 +1060,21 @@ def _check_vias(graph: Graph, path: str) -> None:
         for position, (reroute, source) in enumerate(via_feeds(link, link.via)):
             where = f"{path}[{index}].via[{position}]"
             if reroute not in reroute_ids:
-                raise FormatError(where, f"no reroute '{reroute}'")
+                raise FormatError(where, f"no reroute {excerpt(reroute)}")
             if reroute in link.via[:position]:
-                raise FormatError(where, f"reroute '{reroute}' comes twice in one link")
+                raise FormatError(where, f"reroute {excerpt(reroute)} comes twice in one link")
             if reroute in fed_by and fed_by[reroute][0] != source:
-                raise FormatError(where, f"reroute '{reroute}' is fed by {_feed(source)} here "
+                raise FormatError(where, f"reroute {excerpt(reroute)} is fed by {_feed(source)} "
+                                         "here "
                                          f"but by {_feed(fed_by[reroute][0])} at "
                                          f"{fed_by[reroute][1]}; a reroute has one input")
             fed_by.setdefault(reroute, (source, where))
 
 
 def _feed(source: tuple) -> str:
-    return f"'{source[1]}.{source[2]}'" if source[0] == "socket" else f"reroute '{source[1]}'"
+    if source[0] == "socket":
+        return excerpt(f"{source[1]}.{source[2]}")
+    return f"reroute {excerpt(source[1])}"
 
 
 def _read_group(name: str, value: object, path: str) -> Group:
@@ -1055,7 +1098,7 @@ def _check_group_references(graph: Graph) -> None:
             name = node.properties.get("group") if node.kind == "Group" else None
             if node.kind == "Group" and name not in graph.groups:
                 raise FormatError(f"{base}.nodes[{index}].properties.group",
-                                  f"no saved group '{name}'")
+                                  f"no saved group {excerpt(name)}")
 
     def uses(name: str) -> list[tuple[int, str]]:
         return [(i, n.properties["group"]) for i, n in enumerate(graph.groups[name].graph.nodes)
@@ -1069,7 +1112,8 @@ def _check_group_references(graph: Graph) -> None:
                 if used == start:
                     raise FormatError(f"{_member('$.groups', current)}.nodes[{index}]"
                                       f".properties.group",
-                                      f"group '{start}' contains itself (through '{current}')")
+                                      f"group {excerpt(start)} contains itself (through "
+                                      f"{excerpt(current)})")
                 if used not in seen:
                     seen.add(used)
                     stack.append(used)
@@ -1081,8 +1125,8 @@ def _check_exposed(graph: Graph, parameter: ExposedParameter, path: str) -> None
     except (ValueError, GraphError) as error:
         raise FormatError(f"{path}.path", str(error)) from None
     if not parameter.low <= parameter.high:
-        raise FormatError(f"{path}.high", f"high {parameter.high!r} is below low "
-                                          f"{parameter.low!r}")
+        raise FormatError(f"{path}.high", f"high {excerpt(parameter.high)} is below low "
+                                          f"{excerpt(parameter.low)}")
 
 
 # -- validation: a GraphError mapped back to where it is in the file -------------------------
@@ -1135,7 +1179,7 @@ def _graph_error_path(graph: Graph, error: GraphError) -> str:
         if node_id in node_paths:
             where = node_paths[node_id]
             target = re.search(r"\btarget (\d+): ", message)
-            if target and message.startswith(f"node '{node_id}' target "):
+            if target and message.startswith(f"node {excerpt(node_id)} target "):
                 return f"{where}.properties.targets[{target.group(1)}]"
             return where
     return "$"
@@ -1196,7 +1240,7 @@ def _v1_step_key(key: object, path: str) -> object:
     if isinstance(key, dict) and set(key) <= {"t", "v"}:
         if "t" not in key or "v" not in key:
             missing = "t" if "t" not in key else "v"
-            raise FormatError(f"{path}.{missing}", f"missing field '{missing}'")
+            raise FormatError(f"{path}.{missing}", f"missing field {excerpt(missing)}")
         return [key["t"], key["v"]]
     return key
 

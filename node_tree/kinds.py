@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 
 from . import values as vals
 from .channels import COMPONENTS, CONTROL_CHANNELS, FEEDBACK_CHANNELS
+from .errors import EvaluationError
+from .text import excerpt
 from .values import Step
 
 SOCKET_KINDS = ("scalar", "vector", "step", "any")
@@ -138,8 +140,13 @@ def _eval_sampled(ev, t: float):
     count = len(samples)
     position = (t - start) * rate
     if cyclic and count > 1:
+        if not math.isfinite(position):
+            raise EvaluationError(
+                f"node {excerpt(ev.node.id)}: cyclic samples at t = {excerpt(t)} s: (t - start) "
+                "x rate "
+                f"= {excerpt(position)} has no place in the cycle", nodes=(ev.node.id,))
         position %= count - 1
-    if position <= 0.0 or count == 1:
+    if not position > 0.0 or count == 1:  # NaN: the first sample
         return samples[0]
     if position >= count - 1:
         return samples[-1]
@@ -171,19 +178,29 @@ declare(NodeKind(
 ))
 
 
-def step_at(keys: tuple[tuple[float, float], ...], periodic: bool, t: float) -> Step:
+# the most cycles before t that a period can be counted in: beyond it (a period far below the
+# resolution of t) t's place in its cycle is lost to rounding
+_MAX_CYCLES = 2.0 ** 52
+
+
+def step_at(keys: tuple[tuple[float, float], ...], periodic: bool, t: float,
+            node: str = "") -> Step:
     """The step function's level at t and the interval [start, end) it holds over.
 
     Levels hold from one key to the next (an F-curve with constant interpolation). Periodic:
     the keys repeat with period last - first (the last key only marks the period's end), as
-    a Cycles modifier repeats an F-curve.
+    a Cycles modifier repeats an F-curve. A period too short (or too long) to place t in a
+    cycle is an EvaluationError naming `node`.
     """
     times = [float(k[0]) for k in keys]
     levels = [1.0 if k[1] > 0.5 else 0.0 for k in keys]
     offset = 0.0
     if periodic and len(times) >= 2 and times[-1] > times[0]:
         period = times[-1] - times[0]
-        cycles = math.floor((t - times[0]) / period)
+        ratio = (t - times[0]) / period
+        if not (abs(ratio) < _MAX_CYCLES and period < math.inf):
+            raise _unplaced(node, period, t)
+        cycles = math.floor(ratio)
         offset = cycles * period
         if t - offset < times[0]:  # rounding (t a hair below a key, -5e-324) left it a cycle on
             offset -= period
@@ -191,11 +208,17 @@ def step_at(keys: tuple[tuple[float, float], ...], periodic: bool, t: float) -> 
         # three periods side by side, so a run of one level can be followed across the seams
         times = [times[j] + m * period for m in (-1, 0, 1) for j in range(count)]
         levels = levels[:count] * 3
-        index = count + max(j for j in range(count) if times[count + j] <= t - offset)
+        local = t - offset
+        found = [j for j in range(count) if times[count + j] <= local]
+        if not found:
+            raise _unplaced(node, period, t)
+        index = count + found[-1]
         if len(set(levels)) == 1:
             return Step(levels[0])
+    elif t < times[0] or t != t:  # NaN (no time): the first key's level
+        index = 0
     else:
-        index = 0 if t < times[0] else max(j for j in range(len(times)) if times[j] <= t)
+        index = max(j for j in range(len(times)) if times[j] <= t)
     level = levels[index]
     first = index
     while first > 0 and levels[first - 1] == level:
@@ -208,9 +231,16 @@ def step_at(keys: tuple[tuple[float, float], ...], periodic: bool, t: float) -> 
     return Step(level, start, end)
 
 
+def _unplaced(node: str, period: float, t: float) -> EvaluationError:
+    where = f"node {excerpt(node)}" if node else "step function"
+    return EvaluationError(f"{where}: periodic step keys repeat every {excerpt(period)} s, which "
+                           f"cannot place t = {excerpt(t)} s in a cycle (float precision)",
+                           nodes=(node,) if node else ())
+
+
 def _eval_step_function(ev, t: float) -> Step:
     keys, periodic = ev.cache["steps"]
-    return step_at(keys, periodic, t)
+    return step_at(keys, periodic, t, ev.node.id)
 
 
 def _span_steps(ev):
@@ -312,14 +342,17 @@ declare(NodeKind(
 def _eval_feedback(ev, t: float):
     channel, component = ev.cache["feedback"]
     value = ev.net.feedback.get(channel)
-    if value is None:
-        spec = FEEDBACK_CHANNELS[channel]
-        value = vals.ZERO_VECTOR if spec.kind == "vector" else 0.0
+    if value is None:  # not measured (no physics yet): zero, a low step for step channels
+        kind = FEEDBACK_CHANNELS[channel].kind
+        value = vals.ZERO_VECTOR if kind == "vector" else _LOW if kind == "step" else 0.0
     if isinstance(value, bool):
         value = Step(1.0 if value else 0.0)
     if component is not None:
         return float(value[component])
     return value
+
+
+_LOW = Step(0.0)
 
 
 def _feedback_kind(props, input_kinds) -> tuple[str, ...]:
@@ -386,7 +419,11 @@ def _eval_modulation(ev, t: float):
         return vals.zero_like(ev.get(1, t))
     phase = modulation_phase(step, t)
     span = ev.input_span(index) or (0.0, 1.0)
-    return ev.get(index, span[0] + phase * (span[1] - span[0]))
+    local = span[0] + phase * (span[1] - span[0])
+    if not math.isfinite(local):  # a span too wide for its length to be a float
+        local = span[0] if phase <= 0.0 else span[1] if phase >= 1.0 else (
+            span[0] * (1.0 - phase) + span[1] * phase)
+    return ev.get(index, local)
 
 
 declare(NodeKind(

@@ -16,6 +16,7 @@ from .errors import GraphError, ParameterError
 from .graph import Graph, Node, inline_groups, validate
 from .kinds import KINDS
 from .parameters import read_parameter, write_parameter
+from .text import excerpt
 
 _UNSET = object()
 
@@ -144,8 +145,8 @@ class Network:
                      if key.component is None and other.channel == key.channel
                      and other.target == key.target), None)
                 if clash is not None:
-                    raise GraphError(f"channel {key} is driven by both '{clash}' and "
-                                     f"'{node_id}'; add them with an Add node",
+                    raise GraphError(f"channel {key} is driven by both {excerpt(clash)} and "
+                                     f"{excerpt(node_id)}; add them with an Add node",
                                      nodes=(clash, node_id))
                 seen[key] = node_id
                 scale = target.get("scale", 1.0)

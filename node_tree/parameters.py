@@ -12,6 +12,7 @@ import math
 import re
 
 from .errors import ParameterError
+from .text import excerpt
 
 _TOKEN = re.compile(r"([A-Za-z_]+)(?:\[(\d+)\])?")
 _KEY_FIELDS = {"time": 0, "value": 1}
@@ -22,7 +23,7 @@ def _tokens(path: str) -> list[tuple[str, int | None]]:
     for piece in path.split("."):
         match = _TOKEN.fullmatch(piece)
         if match is None:
-            raise ParameterError(f"parameter path '{path}': cannot read '{piece}'")
+            raise ParameterError(f"parameter path {excerpt(path)}: cannot read {excerpt(piece)}")
         parts.append((match.group(1), None if match.group(2) is None else int(match.group(2))))
     return parts
 
@@ -32,9 +33,10 @@ def read_parameter(node, path: str) -> float:
     try:
         value = _walk(node.properties, _tokens(path))
     except (KeyError, IndexError, TypeError, AttributeError) as error:
-        raise ParameterError(f"node '{node.id}': no parameter '{path}' ({error})") from None
+        raise ParameterError(f"node {excerpt(node.id)}: no parameter {excerpt(path)} "
+                             f"({error})") from None
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(f"node '{node.id}': parameter '{path}' is not a number")
+        raise ParameterError(f"node {excerpt(node.id)}: parameter {excerpt(path)} is not a number")
     return float(value)
 
 
@@ -62,7 +64,8 @@ def _field(current, name: str, parent: str):
 def write_parameter(node, path: str, value: float) -> None:
     """Set the number at `path` (splines are immutable: rebuilt with the new keyframe)."""
     if not math.isfinite(value):
-        raise ParameterError(f"node '{node.id}': parameter '{path}' must be finite, got {value}")
+        raise ParameterError(f"node {excerpt(node.id)}: parameter {excerpt(path)} must be "
+                             f"finite, got {value}")
     read_parameter(node, path)
     tokens = _tokens(path)
     node.properties[tokens[0][0]] = _replace(node.properties[tokens[0][0]], tokens, 0, value)
@@ -112,4 +115,4 @@ def _replace_child(current, tokens, position: int, value: float, parent: str):
         updated[name] = (value if position + 1 == len(tokens)
                          else _replace(current[name], tokens, position, value))
         return updated
-    raise ParameterError(f"cannot set '{name}' inside {type(current).__name__}")
+    raise ParameterError(f"cannot set {excerpt(name)} inside {type(current).__name__}")

@@ -24,6 +24,7 @@ import numpy as np
 
 from . import spline_handles as _handles
 from .errors import SplineError
+from .text import excerpt
 
 __all__ = [
     "EASINGS",
@@ -98,8 +99,8 @@ class Keyframe:
                 handle = (float(time), float(value))
             except (TypeError, ValueError):
                 raise SplineError(
-                    f"keyframe at time {self.time!r}: {name} must be a (time, value) pair, "
-                    f"got {handle!r}"
+                    f"keyframe at time {excerpt(self.time)}: {name} must be a (time, value) pair, "
+                    f"got {excerpt(handle)}"
                 ) from None
             object.__setattr__(self, name, handle)
 
@@ -120,12 +121,13 @@ class CyclesModifier:
         for side in ("before", "after"):
             mode = getattr(self, f"mode_{side}")
             if mode not in CYCLE_MODES:
-                raise SplineError(f"cycles: mode_{side} {mode!r} is not one of {CYCLE_MODES}")
+                raise SplineError(f"cycles: mode_{side} {excerpt(mode)} is not one of "
+                                  f"{CYCLE_MODES}")
             count = getattr(self, f"cycles_{side}")
             if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 0:
                 raise SplineError(
                     f"cycles: cycles_{side} must be a whole number >= 0 (0 = infinite), "
-                    f"got {count!r}"
+                    f"got {excerpt(count)}"
                 )
 
     @property
@@ -158,13 +160,16 @@ class Spline:
         _validate_keyframes(self.keyframes)
         if self.extrapolation not in EXTRAPOLATIONS:
             raise SplineError(
-                f"spline: extrapolation {self.extrapolation!r} is not one of {EXTRAPOLATIONS}"
+                f"spline: extrapolation {excerpt(self.extrapolation)} is not one of "
+                f"{EXTRAPOLATIONS}"
             )
         if self.cycles is not None and not isinstance(self.cycles, CyclesModifier):
-            raise SplineError(f"spline: cycles must be a CyclesModifier, got {self.cycles!r}")
+            raise SplineError("spline: cycles must be a CyclesModifier, got "
+                              f"{excerpt(self.cycles)}")
         if self.auto_smoothing not in AUTO_SMOOTHINGS:
             raise SplineError(
-                f"spline: auto_smoothing {self.auto_smoothing!r} is not one of {AUTO_SMOOTHINGS}"
+                f"spline: auto_smoothing {excerpt(self.auto_smoothing)} is not one of "
+                f"{AUTO_SMOOTHINGS}"
             )
 
     @cached_property
@@ -174,11 +179,11 @@ class Spline:
 
 def _check_number(index: int, name: str, number: object) -> None:
     if isinstance(number, bool) or not isinstance(number, int | float | np.floating | np.integer):
-        raise SplineError(f"keyframe {index}: {name} must be a number, got {number!r}")
+        raise SplineError(f"keyframe {index}: {name} must be a number, got {excerpt(number)}")
     if not math.isfinite(number):
-        raise SplineError(f"keyframe {index}: {name} is {number!r}, not a finite number")
+        raise SplineError(f"keyframe {index}: {name} is {excerpt(number)}, not a finite number")
     if abs(number) > _FLOAT32_MAX:
-        raise SplineError(f"keyframe {index}: {name} {number!r} is beyond float32 range")
+        raise SplineError(f"keyframe {index}: {name} {excerpt(number)} is beyond float32 range")
 
 
 def _validate_keyframes(keyframes: tuple[Keyframe, ...]) -> None:
@@ -188,7 +193,7 @@ def _validate_keyframes(keyframes: tuple[Keyframe, ...]) -> None:
     previous_time = None
     for index, key in enumerate(keyframes):
         if not isinstance(key, Keyframe):
-            raise SplineError(f"keyframe {index}: expected a Keyframe, got {key!r}")
+            raise SplineError(f"keyframe {index}: expected a Keyframe, got {excerpt(key)}")
         _check_number(index, "time", key.time)
         _check_number(index, "value", key.value)
         for side in ("left", "right"):
@@ -198,22 +203,23 @@ def _validate_keyframes(keyframes: tuple[Keyframe, ...]) -> None:
             handle_type = getattr(key, f"handle_{side}_type")
             if handle_type not in HANDLE_TYPES:
                 raise SplineError(
-                    f"keyframe {index}: handle_{side}_type {handle_type!r} is not one of "
+                    f"keyframe {index}: handle_{side}_type {excerpt(handle_type)} is not one of "
                     f"{HANDLE_TYPES}"
                 )
         if key.interpolation not in INTERPOLATIONS:
             raise SplineError(
-                f"keyframe {index}: interpolation {key.interpolation!r} is not one of "
+                f"keyframe {index}: interpolation {excerpt(key.interpolation)} is not one of "
                 f"{INTERPOLATIONS}"
             )
         if key.easing not in EASINGS:
-            raise SplineError(f"keyframe {index}: easing {key.easing!r} is not one of {EASINGS}")
+            raise SplineError(f"keyframe {index}: easing {excerpt(key.easing)} is not one of "
+                              f"{EASINGS}")
         # Blender stores times as float32: distinct float64 times may collide there.
         time = _F(key.time)
         if previous_time is not None and not time > previous_time:
             raise SplineError(
-                f"keyframe {index}: time {key.time!r} is not after keyframe {index - 1} "
-                f"(time {keyframes[index - 1].time!r}); times must increase strictly"
+                f"keyframe {index}: time {excerpt(key.time)} is not after keyframe {index - 1} "
+                f"(time {excerpt(keyframes[index - 1].time)}); times must increase strictly"
             )
         previous_time = time
 

@@ -26,6 +26,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from node_tree.text import excerpt
+
 from . import step_kernel
 from .errors import ControlError
 from .frames import heading_yaw, quat_from_axis_angle, quat_multiply, quat_product
@@ -214,7 +216,8 @@ class Controller:
         """Turn the channels into the plan and parameters of the step kernel."""
         t = self.targets
         if t.stance not in STANCES:
-            raise ControlError(f"stance must be one of {STANCES}, got '{t.stance}'")
+            raise ControlError(f"stance must be one of {STANCES}, got {excerpt(t.stance)}")
+        _check_finite(t)
         # checked before anything changes, so a bad effector leaves the controller as it was
         effector_values = [value for name, effector in t.effectors.items()
                            for value in _effector_values(name, effector)]
@@ -262,8 +265,11 @@ class Controller:
             stiffness[index.joint(body).dofs] *= float(multiplier)
         for leg in stance_legs:
             stiffness[legs[leg].ankle_dofs] *= t.stance_ankle_stiffness
-        if (stiffness < 0).any():
-            raise ControlError("stiffness multipliers must not be negative")
+        if not (stiffness >= 0).all():  # NaN too
+            bad = {body: m for body, m in t.joint_stiffness.items()
+                   if not float(m) >= 0} or {"stiffness": t.stiffness}
+            raise ControlError(f"stiffness multipliers must not be negative or NaN, got "
+                               f"{excerpt(bad)}")
         self._kp = index.dof_kp * stiffness
         self._kd = index.dof_kd * np.sqrt(stiffness)
         if index.free_root:
@@ -468,7 +474,8 @@ class Controller:
             for body, frame in frames.items():
                 if frame not in FRAMES:
                     raise ControlError(
-                        f"joint '{body}': frame must be one of {FRAMES}, got '{frame}'")
+                        f"joint {excerpt(body)}: frame must be one of {FRAMES}, got "
+                        f"{excerpt(frame)}")
                 if frame == "character":
                     char_bodies.append(body)
             self._char_bodies = tuple(char_bodies)
@@ -528,7 +535,7 @@ class Controller:
             slots = self.index.joint(body)
             start, stop = int(slots.dofs[0]), int(slots.dofs[-1]) + 1
             if stop - start != len(slots.dofs) or len(slots.dofs) > 3:
-                raise ControlError(f"joint '{body}': its DOFs are not contiguous rotations")
+                raise ControlError(f"joint {excerpt(body)}: its DOFs are not contiguous rotations")
             joints.append((body, slots, slots.body_id, _flat(slots.dofs, 6, 3).reshape(-1, 3)))
         return joints
 
@@ -736,6 +743,45 @@ def _data_floats(*arrays: np.ndarray) -> tuple[np.ndarray, list[int]]:
     return np.ctypeslib.as_array(span), [(address - base) // 8 for address in addresses]
 
 
+_SCALAR_TARGETS = ("stiffness", "stance_ankle_stiffness", "toe_heel_ratio",
+                   "stance_swing_ratio")
+
+
+def _check_finite(t: ControlTargets) -> None:
+    """The tick's scalar parameters are finite numbers: a NaN would pass every comparison and
+    surface only as a diverged simulation somewhere else."""
+    numbers = [getattr(t, name) for name in _SCALAR_TARGETS]
+    try:
+        numbers.extend(t.desired_com_velocity)
+        if all(map(math.isfinite, numbers)) and len(t.desired_com_velocity) == 2:
+            return
+    except TypeError:
+        pass  # named below
+    for name in (*_SCALAR_TARGETS, "desired_com_velocity"):
+        value = getattr(t, name)
+        parts = value if name == "desired_com_velocity" else (value,)
+        try:
+            good = all(map(math.isfinite, parts)) and (
+                name != "desired_com_velocity" or len(parts) == 2)
+        except TypeError:
+            good = False
+        if not good:
+            raise ControlError(f"{name} must be finite number(s), got {excerpt(value)}")
+
+
+def _length(body: str, vector: np.ndarray) -> float:
+    """The angle of a rotation vector; one too long for a float angle is a ControlError naming
+    the joint (its squares may overflow while its length does not)."""
+    with np.errstate(over="ignore"):
+        angle = math.sqrt(float(vector @ vector))
+    if not math.isfinite(angle):
+        angle = math.hypot(*(float(v) for v in vector))
+        if not math.isfinite(angle):
+            raise ControlError(f"joint {excerpt(body)}: rotation vector "
+                               f"{excerpt(vector.tolist())} is too long")
+    return angle
+
+
 def _flat(rows: np.ndarray, width: int, take: int) -> np.ndarray:
     """Flat indices of the first `take` columns of `rows` in a (n, width) array."""
     rows = np.asarray(rows, dtype=int)
@@ -755,7 +801,7 @@ def _angles(body: str, slots, value, offset) -> np.ndarray:
         angles = angles + np.atleast_1d(np.asarray(offset, dtype=float))
     if angles.shape != (len(slots.qpos),) or not np.isfinite(angles).all():
         raise ControlError(
-            f"joint '{body}' ({slots.type}) takes {len(slots.qpos)} finite angle(s), "
+            f"joint {excerpt(body)} ({slots.type}) takes {len(slots.qpos)} finite angle(s), "
             f"got {angles.tolist()}"
         )
     return angles
@@ -764,23 +810,23 @@ def _angles(body: str, slots, value, offset) -> np.ndarray:
 def _ball_target(body: str, value, offset) -> np.ndarray:
     value = np.asarray(value, dtype=float)
     if not np.isfinite(value).all():
-        raise ControlError(f"joint '{body}': target {value.tolist()} is not finite")
+        raise ControlError(f"joint {excerpt(body)}: target {value.tolist()} is not finite")
     if value.shape == (4,):
         norm = math.sqrt(float(value @ value))
         if not norm > 1e-9:
-            raise ControlError(f"joint '{body}': zero quaternion target")
+            raise ControlError(f"joint {excerpt(body)}: zero quaternion target")
         quat = value / norm
     elif value.shape == (3,):
-        quat = quat_from_axis_angle(value, math.sqrt(float(value @ value)))
+        quat = quat_from_axis_angle(value, _length(body, value))
     else:
         raise ControlError(
-            f"ball joint '{body}' takes a rotation vector (3) or quaternion (4), got {value}"
+            f"ball joint {excerpt(body)} takes a rotation vector (3) or quaternion (4), got {value}"
         )
     if offset is not None:
         offset = np.asarray(offset, dtype=float)
         if offset.shape != (3,):
-            raise ControlError(f"ball joint '{body}' offset must be a rotation vector (3)")
-        quat = quat_multiply(quat, quat_from_axis_angle(offset, math.sqrt(float(offset @ offset))))
+            raise ControlError(f"ball joint {excerpt(body)} offset must be a rotation vector (3)")
+        quat = quat_multiply(quat, quat_from_axis_angle(offset, _length(body, offset)))
     return quat
 
 
@@ -792,8 +838,8 @@ def _effector_values(name: str, effector: EffectorTarget) -> tuple[float, ...]:
                               ("max_force", effector.max_force, 1)):
         numbers = np.atleast_1d(np.asarray(value, dtype=float)).tolist()
         if len(numbers) != size or not all(map(math.isfinite, numbers)):
-            raise ControlError(f"effector '{name}' ({effector.body}): {what} must be "
-                               f"{size} finite number(s), got {value!r}")
+            raise ControlError(f"effector {excerpt(name)} ({effector.body}): {what} must be "
+                               f"{size} finite number(s), got {excerpt(value)}")
         values.extend(numbers)
     return tuple(values)
 

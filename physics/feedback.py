@@ -31,6 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from node_tree.text import excerpt
+
 from .control import STANCES, Controller
 from .errors import ControlError
 from .frames import heading_angle, heading_matrix
@@ -57,7 +59,7 @@ class Channel:
 def _channel(kind: str, unit: str, description: str) -> Any:
     """The field of a Feedback channel; its metadata is the channel's one declaration."""
     if kind not in CHANNEL_KINDS:
-        raise ValueError(f"channel kind must be one of {CHANNEL_KINDS}, got '{kind}'")
+        raise ValueError(f"channel kind must be one of {CHANNEL_KINDS}, got {excerpt(kind)}")
     return field(metadata={"kind": kind, "unit": unit, "description": description})
 
 
@@ -105,7 +107,8 @@ def channel(name: str) -> Channel:
         return _BY_NAME[name]
     except (KeyError, TypeError):
         known = ", ".join(_BY_NAME)
-        raise ControlError(f"unknown feedback channel '{name}'; known channels: {known}") from None
+        raise ControlError(f"unknown feedback channel {excerpt(name)}; known channels: "
+                           f"{known}") from None
 
 
 def channel_value(
@@ -121,14 +124,16 @@ def channel_value(
         return value
     if declared.kind != "vector":
         raise ControlError(
-            f"feedback channel '{name}' is a {declared.kind} and has no component '{component}'")
+            f"feedback channel {excerpt(name)} is a {declared.kind} and has no component "
+            f"{excerpt(component)}")
     if isinstance(component, str) and component.lower() in COMPONENTS:
         return float(value[COMPONENTS[component.lower()]])
     if isinstance(component, (int, np.integer)) and not isinstance(component, bool):
         if 0 <= component < len(value):
             return float(value[int(component)])
     raise ControlError(
-        f"feedback channel '{name}' has no component '{component}'; use x, y, z or 0, 1, 2")
+        f"feedback channel {excerpt(name)} has no component {excerpt(component)}; use x, y, z or "
+        "0, 1, 2")
 
 
 def read_feedback(sim: Simulation, controller: Controller | None = None,
@@ -144,7 +149,7 @@ def read_feedback(sim: Simulation, controller: Controller | None = None,
         sim.forward()
     stance = "none" if controller is None else controller.targets.stance
     if stance not in STANCES:
-        raise ControlError(f"stance must be one of {STANCES}, got '{stance}'")
+        raise ControlError(f"stance must be one of {STANCES}, got {excerpt(stance)}")
     support = controller.support if controller is not None else SupportGeometry(sim)
     root_quat = data.xquat[sim.index.root_id]
     heading = heading_matrix(root_quat)

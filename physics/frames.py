@@ -10,6 +10,10 @@ import math
 
 import numpy as np
 
+from node_tree.text import excerpt
+
+from .errors import ControlError
+
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product a * b; works on (4,) or (n, 4) arrays."""
@@ -48,11 +52,19 @@ def quat_conjugate(q: np.ndarray) -> np.ndarray:
 
 
 def quat_from_axis_angle(axis, angle: float) -> np.ndarray:
+    """The rotation by `angle` about `axis` (any length); ControlError for a non-finite axis
+    or angle, which math.sin would reject with a bare ValueError."""
     x, y, z = (float(v) for v in axis)
     norm = math.sqrt(x * x + y * y + z * z)
+    if not norm < math.inf:  # squares past the float range (or inf, NaN): scaled instead
+        norm = math.hypot(x, y, z)
+        if not norm < math.inf:
+            raise ControlError(f"rotation axis {excerpt((x, y, z))} is not finite")
     if norm < 1e-12:
         return np.array([1.0, 0.0, 0.0, 0.0])
     half = 0.5 * angle
+    if not math.isfinite(half):
+        raise ControlError(f"rotation angle {excerpt(angle)} is not finite")
     scale = math.sin(half) / norm
     return np.array((math.cos(half), x * scale, y * scale, z * scale))
 

@@ -173,6 +173,14 @@ def _load(path_or_xml: str | os.PathLike[str]) -> tuple[mujoco.MjModel, str]:
     path = Path(path_or_xml)
     if not path.is_file():
         raise ModelError(f"MJCF file '{path}' does not exist or is not a file")
+    try:  # MuJoCo keeps names as bytes and fails to decode them only when asked later
+        path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise ModelError(f"MJCF file '{path}': not UTF-8 text (byte offset {error.start})") \
+            from None
+    except OSError as error:
+        raise ModelError(f"MJCF file '{path}' cannot be read ({error.strerror or error})") \
+            from None
     try:
         return mujoco.MjModel.from_xml_path(str(path)), str(path)
     except Exception as error:

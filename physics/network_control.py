@@ -23,6 +23,7 @@ import numpy as np
 
 from node_tree.channels import CONTROL_CHANNELS, FEEDBACK_CHANNELS
 from node_tree.network import ChannelKey, Network
+from node_tree.text import excerpt
 from node_tree.values import Step
 
 from .control import BalanceGains, Controller, ControlTargets
@@ -51,15 +52,15 @@ class DeviceValues(MutableMapping):
         if name not in DEVICE_CHANNELS:
             what = ("a physics feedback channel" if name in FEEDBACK_CHANNELS
                     else "not a feedback channel")
-            raise DeviceChannelError(f"device value '{name}': {what}; device channels are "
+            raise DeviceChannelError(f"device value {excerpt(name)}: {what}; device channels are "
                                      f"{', '.join(DEVICE_CHANNELS) or 'none'}")
         try:
             number = float(value)
         except (TypeError, ValueError):
-            raise DeviceChannelError(f"device value '{name}' must be a number, got "
-                                     f"{value!r}") from None
+            raise DeviceChannelError(f"device value {excerpt(name)} must be a number, got "
+                                     f"{excerpt(value)}") from None
         if not math.isfinite(number):
-            raise DeviceChannelError(f"device value '{name}' must be finite, got {number}")
+            raise DeviceChannelError(f"device value {excerpt(name)} must be finite, got {number}")
         self._values[name] = number
 
     def __getitem__(self, name: str) -> float:
@@ -103,9 +104,10 @@ class NetworkController:
                 if spec.target in ("joint", "optional-joint") and key.target is not None:
                     if key.target not in joints:
                         raise ControlError(f"channel {key}: the character has no joint "
-                                           f"'{key.target}'")
+                                           f"{excerpt(key.target)}")
                 if spec.target == "body" and key.target not in self.limbs:
-                    raise ControlError(f"channel {key}: '{key.target}' is not the end of an IK "
+                    raise ControlError(f"channel {key}: {excerpt(key.target)} is not the end of "
+                                       "an IK "
                                        f"limb; limbs end at {', '.join(self.limbs)}")
 
     # -- the controller contract of Simulation ----------------------------------------------
@@ -132,6 +134,9 @@ class NetworkController:
         t = _copy_targets(self.base)
         grouped: dict[tuple[str, str | None], dict] = {}
         for key, value in values.items():
+            if not (math.isfinite(value) if type(value) is float else _finite(value)):
+                raise ControlError(f"node {excerpt(self._source_of(key))}: channel {key} is not "
+                                   f"finite, got {excerpt(value)}")
             grouped.setdefault((key.channel, key.target), {})[key.component] = value
         effectors: dict[str, dict[str, object]] = {}
         root_offset = np.zeros(3)
@@ -146,8 +151,7 @@ class NetworkController:
                 root_offset = np.asarray(_vector(parts))
             elif channel == "root_rotation":
                 rotation = np.asarray(_vector(parts))
-                t.root_orientation = tuple(quat_from_axis_angle(
-                    rotation, float(np.linalg.norm(rotation))))
+                t.root_orientation = tuple(self._rotation(rotation, channel, target))
             elif channel == "desired_com_velocity":
                 vector = _vector(parts)
                 t.desired_com_velocity = (vector[0], vector[1])
@@ -173,6 +177,29 @@ class NetworkController:
         if effectors:
             self._solve_effectors(t, effectors, root_offset)
         return t
+
+    def _source_of(self, key: ChannelKey) -> str:
+        """The ControlOutput node that drives channel `key` (for error messages)."""
+        for evaluator, targets in self.network.outputs:
+            if any(target == key for target, _ in targets):
+                return evaluator.node.id
+        for evaluator, targets in self.network.outputs:  # any component of it
+            if any((target.channel, target.target) == (key.channel, key.target)
+                   for target, _ in targets):
+                return evaluator.node.id
+        return "?"
+
+    def _rotation(self, vector: np.ndarray, channel: str, target: str | None) -> np.ndarray:
+        """The quaternion of a rotation-vector channel; a vector too long for its angle to be
+        a float is a ControlError naming the node and the channel."""
+        angle = float(np.linalg.norm(vector))
+        if not math.isfinite(angle):  # squares past the float range: the same length, scaled
+            angle = math.hypot(*(float(v) for v in vector))
+        if not math.isfinite(angle):
+            key = ChannelKey(channel, target)
+            raise ControlError(f"node {excerpt(self._source_of(key))}: channel {key}: the "
+                               f"rotation vector {excerpt(vector.tolist())} is too long")
+        return quat_from_axis_angle(vector, angle)
 
     def _joint_value(self, joint: str, parts: dict):
         slots = self.sim.index.joint(joint)
@@ -207,7 +234,7 @@ class NetworkController:
             orientation = None
             if rotation is not None:
                 vector = np.asarray(rotation, dtype=float)
-                orientation = quat_from_axis_angle(vector, float(np.linalg.norm(vector)))
+                orientation = self._rotation(vector, "effector_rotation", end)
             local, local_quat = character_to_base(np.asarray(position, dtype=float), base_pose,
                                                   frame, orientation)
             solution = solve(limb, local, local_quat)
@@ -229,6 +256,14 @@ def _copy_targets(targets: ControlTargets) -> ControlTargets:
         stance_ankle_stiffness=targets.stance_ankle_stiffness,
         feet_in_character_frame=targets.feet_in_character_frame,
     )
+
+
+def _finite(value) -> bool:
+    """A channel value (number, step or tuple of numbers) with only finite numbers."""
+    value = _numeric(value)
+    if isinstance(value, tuple):
+        return all(isinstance(v, (int, float)) and math.isfinite(v) for v in value)
+    return isinstance(value, (int, float)) and math.isfinite(value)
 
 
 def _numeric(value):

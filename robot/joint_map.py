@@ -14,11 +14,17 @@ from pathlib import Path
 
 import numpy as np
 
+from node_tree.atomic_file import atomic_write_text
+from node_tree.text import excerpt
+
 from .errors import JointMapError
 
 FORMAT = "motionnet.joint_map"
 VERSION = 1
 AXES = ("x", "y", "z")
+# encoder values travel as 32-bit signed goals (Dynamixel Protocol 2.0) and are kept in Blender's
+# 32-bit integer properties: anything outside cannot be sent or shown
+TICK_RANGE = (-(2**31), 2**31 - 1)
 Angles = Mapping[str, float] | Sequence[float] | np.ndarray
 
 
@@ -45,26 +51,45 @@ class JointSpec:
         if not self.name:
             raise JointMapError(self.name, "empty name", path)
         if not isinstance(self.motor_id, int) or not 0 <= self.motor_id <= 252:
-            fail(f"motor_id {self.motor_id!r} is not an integer in 0..252", "motor_id")
+            fail(f"motor_id {excerpt(self.motor_id)} is not an integer in 0..252", "motor_id")
         if not self.bone:
             fail("no bone", "bone")
         if self.axis not in AXES:
-            fail(f"axis {self.axis!r} is not one of {AXES}", "axis")
-        if not math.isfinite(self.ticks_per_radian) or self.ticks_per_radian <= 0:
+            fail(f"axis {excerpt(self.axis)} is not one of {AXES}", "axis")
+        for name in ("ticks_per_radian", "max_velocity"):
+            if not _finite(getattr(self, name)):
+                fail(f"{name} {excerpt(getattr(self, name))} is not a finite number", name)
+        if self.ticks_per_radian <= 0:
             fail(f"ticks_per_radian {self.ticks_per_radian!r} must be > 0", "ticks_per_radian")
         if self.direction not in (1, -1):
-            fail(f"direction {self.direction!r} must be 1 or -1", "direction")
+            fail(f"direction {excerpt(self.direction)} must be 1 or -1", "direction")
+        for name in ("zero_offset", "min_ticks", "max_ticks"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) \
+                    or not TICK_RANGE[0] <= value <= TICK_RANGE[1]:
+                fail(f"{name} {excerpt(value)} is not an integer of 32 bits "
+                     f"({TICK_RANGE[0]}..{TICK_RANGE[1]})", name)
         if self.min_ticks > self.max_ticks:
             fail(f"min_ticks {self.min_ticks} > max_ticks {self.max_ticks}", "min_ticks")
         if not self.min_ticks <= self.zero_offset <= self.max_ticks:
             fail(f"zero_offset {self.zero_offset} outside [{self.min_ticks}, {self.max_ticks}]",
                  "zero_offset")
-        if not math.isfinite(self.max_velocity) or self.max_velocity <= 0:
+        if self.max_velocity <= 0:
             fail(f"max_velocity {self.max_velocity!r} must be > 0 rad/s", "max_velocity")
 
     @property
     def max_ticks_per_second(self) -> float:
         return self.max_velocity * self.ticks_per_radian
+
+
+def _finite(value: object) -> bool:
+    """A real, finite number (an integer like 10**400 has no float and is not)."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 @dataclass(frozen=True)
@@ -171,7 +196,8 @@ class JointMap:
         return {"format": FORMAT, "version": VERSION, "joints": [asdict(j) for j in self.joints]}
 
     def save(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        """Write the map as JSON, whole or not at all (the old file survives a failed save)."""
+        atomic_write_text(path, json.dumps(self.to_dict(), indent=2) + "\n")
 
     @classmethod
     def from_dict(cls, data: object) -> JointMap:
@@ -179,7 +205,8 @@ class JointMap:
         if not isinstance(data, dict) or data.get("format") != FORMAT:
             raise JointMapError("*", f"not a joint map (format must be {FORMAT!r})", "format")
         if data.get("version") != VERSION:
-            raise JointMapError("*", f"unsupported version {data.get('version')!r}", "version")
+            raise JointMapError("*", f"unsupported version {excerpt(data.get('version'))}",
+                                "version")
         entries = data.get("joints")
         if not isinstance(entries, list):
             raise JointMapError("*", "joints must be a list", "joints")
@@ -189,7 +216,9 @@ class JointMap:
             path = f"joints[{index}]"
             if not isinstance(entry, dict):
                 raise JointMapError("?", "entry is not an object", path)
-            name = str(entry.get("name", "")) or f"#{index}"
+            name = entry.get("name") or f"#{index}"  # what the errors call this joint
+            if not isinstance(name, str) or len(name) > 40:
+                name = excerpt(name, 40)
             unknown = set(entry) - set(fields)
             if unknown:
                 raise JointMapError(name, f"unknown field {sorted(unknown)[0]!r}", path)
@@ -198,17 +227,20 @@ class JointMap:
                     raise JointMapError(name, f"missing field {key!r}", f"{path}.{key}")
             for key in ("name", "bone", "axis"):
                 if key in entry and not isinstance(entry[key], str):
-                    raise JointMapError(name, f"{key} must be a string, got {entry[key]!r}",
+                    raise JointMapError(name, f"{key} must be a string, got "
+                                              f"{excerpt(entry[key])}",
                                         f"{path}.{key}")
             for key in ("motor_id", "zero_offset", "direction", "min_ticks", "max_ticks"):
                 if key in entry and (not isinstance(entry[key], int)
                                      or isinstance(entry[key], bool)):
-                    raise JointMapError(name, f"{key} must be an integer, got {entry[key]!r}",
+                    raise JointMapError(name, f"{key} must be an integer, got "
+                                              f"{excerpt(entry[key])}",
                                         f"{path}.{key}")
             for key in ("ticks_per_radian", "max_velocity"):
                 if key in entry and (not isinstance(entry[key], int | float)
                                      or isinstance(entry[key], bool)):
-                    raise JointMapError(name, f"{key} must be a number, got {entry[key]!r}",
+                    raise JointMapError(name, f"{key} must be a number, got "
+                                              f"{excerpt(entry[key])}",
                                         f"{path}.{key}")
             joint = JointSpec(**entry)
             joint.validate(path)
@@ -217,9 +249,26 @@ class JointMap:
 
     @classmethod
     def load(cls, path: str | Path) -> JointMap:
+        """Read a map file: JointMapError naming the file for one that cannot be read (missing,
+        a folder, no permission) and for anything in it (bytes that are not UTF-8, bad JSON, a
+        field that cannot be used)."""
         try:
-            data = json.loads(Path(path).read_text())
+            raw = Path(path).read_bytes()
+        except OSError as exc:
+            raise JointMapError("*", f"cannot be read ({exc.strerror or exc})",
+                                str(path)) from None
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise JointMapError("*", f"not UTF-8 text (byte offset {exc.start})",
+                                str(path)) from None
+        try:
+            data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise JointMapError("*", f"invalid JSON: {exc.msg} at line {exc.lineno}",
-                                str(path)) from exc
+                                str(path)) from None
+        except RecursionError:
+            raise JointMapError("*", "invalid JSON: nested too deeply", str(path)) from None
+        except ValueError as exc:  # an integer of more digits than Python converts
+            raise JointMapError("*", f"invalid JSON: {excerpt(str(exc))}", str(path)) from None
         return cls.from_dict(data)

@@ -176,7 +176,7 @@ def test_unknown_channels_and_components_are_errors_that_name_them(quiet) -> Non
     assert "com_velocity" in str(caught.value)  # the known channels are listed
     with pytest.raises(ControlError, match="'com_position' has no component 'w'"):
         channel_value(feedback, "com_position", "w")
-    with pytest.raises(ControlError, match="'com_position' has no component '3'"):
+    with pytest.raises(ControlError, match="'com_position' has no component 3"):
         channel_value(feedback, "com_position", 3)
     with pytest.raises(ControlError, match="'total_torque' is a scalar"):
         channel_value(feedback, "total_torque", "x")

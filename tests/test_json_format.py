@@ -1036,3 +1036,51 @@ def test_bad_old_files_name_their_path(change, path) -> None:
     old = to_version_1(DOC)
     change(old)
     assert read_error(old).path == path
+
+
+# -- issue 15: bad strings, long values ---------------------------------------------------
+@pytest.mark.parametrize("data", [
+    TEXT.replace('"label": "left stance"', '"label": "\\ud800"', 1),  # the JSON escape
+    TEXT.replace('"label": "left stance"', '"label": "@"', 1).encode().replace(
+        b"@", b"\xed\xa0\x80"),  # the bytes, which json reads as U+D800 too
+])
+def test_a_lone_surrogate_is_an_error_at_its_path(data) -> None:
+    with pytest.raises(FormatError) as error:
+        jf.loads(data)
+    assert error.value.path == f"$.nodes[{STANCE}].label"
+    assert str(error.value) == (f"$.nodes[{STANCE}].label: the string '\\ud800' holds a lone "
+                                f"surrogate (not a Unicode character)")
+
+
+def test_a_lone_surrogate_in_a_key_or_a_written_graph_is_an_error(tmp_path) -> None:
+    doc = copy.deepcopy(DOC)
+    doc["groups"]["leg\ud800"] = doc["groups"].pop("leg")
+    assert read_error(doc).path == '$.groups["leg\\ud800"]'
+    path = tmp_path / "walk.json"
+    jf.save(GRAPH, path)
+    bad = GRAPH.copy()
+    bad.node("gain").label = "gain \udc80"
+    with pytest.raises(FormatError) as error:  # was UnicodeEncodeError
+        jf.save(bad, path)
+    assert error.value.path == f"$.nodes[{GAIN}].label"
+    assert path.read_text() == TEXT
+
+
+BIG = "x" * 1_000_000
+
+
+@pytest.mark.parametrize("change", [
+    lambda d: d["nodes"].append({**d["nodes"][GAIN], "id": BIG}) or d["nodes"].append(
+        {**d["nodes"][GAIN], "id": BIG}),  # an id used twice
+    lambda d: d["links"][0].__setitem__("to", [BIG, "value"]),  # a link to no node
+    lambda d: d["exposed"].append({"node": BIG, "path": "value", "low": 0, "high": 1}),
+    lambda d: d["nodes"][GAIN]["properties"].__setitem__(BIG, 1),  # an unknown property
+    lambda d: d["nodes"][GAIN].__setitem__("kind", BIG),
+    lambda d: d["nodes"][GAIN]["properties"].__setitem__("value", 10 ** 4000),
+])
+def test_messages_quote_only_an_excerpt_of_a_huge_value(change) -> None:
+    doc = copy.deepcopy(DOC)
+    change(doc)
+    message = str(read_error(doc))
+    assert len(message) < 400, message[:400]
+    assert "xxxxxxxxxx" in message or "1000" in message

@@ -22,41 +22,60 @@ ALLOWED = {
     "motionnet_addon": {"node_tree", "physics", "robot", "handnet", "numpy", "mujoco",
                         "serial", "cv2"} | BLENDER,
 }
+# package -> the only modules of an otherwise forbidden project package it may import: the shared
+# helpers every save and every error message uses (atomic saves, short value excerpts)
+ALLOWED_MODULES = {
+    "robot": {"node_tree.atomic_file", "node_tree.text"},
+    "handnet": {"node_tree.atomic_file", "node_tree.text"},
+}
 # third-party modules imported only lazily, from a dev/optional pin (not bundled)
 OPTIONAL = {"dask"}
 STDLIB = set(__import__("sys").stdlib_module_names)
 
 
-def imported_modules(path: Path, root: Path = ROOT) -> list[tuple[int, str]]:
-    """Top-level names a file imports from outside its own top-level package.
+def imported_names(path: Path, root: Path = ROOT) -> list[tuple[int, str]]:
+    """Dotted names a file imports from outside its own top-level package.
 
-    Absolute imports give their first name; a relative import counts only when it climbs above
-    the file's top-level package (`from ..robot import x` in physics/control.py), never when it
-    stays inside it (`from .. import simulation` in physics/search/rollout.py).
+    Absolute imports give their full name (`from node_tree import text` gives
+    `node_tree.text`); a relative import counts only when it climbs above the file's top-level
+    package (`from ..robot import x` in physics/control.py), never when it stays inside it
+    (`from .. import simulation` in physics/search/rollout.py).
     """
     tree = ast.parse(path.read_text(), filename=str(path))
     package_depth = len(path.relative_to(root).parts) - 1  # physics/x.py: 1
     found = []
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
-            found += [(node.lineno, alias.name.split(".")[0]) for alias in node.names]
+            found += [(node.lineno, alias.name) for alias in node.names]
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            found.append((node.lineno, node.module.split(".")[0]))
+            if node.module in PACKAGES:  # `from node_tree import text`: the module text
+                found += [(node.lineno, f"{node.module}.{alias.name}") for alias in node.names]
+            else:
+                found.append((node.lineno, node.module))
         elif isinstance(node, ast.ImportFrom) and node.level > package_depth:
-            names = [node.module.split(".")[0]] if node.module else [
-                alias.name for alias in node.names]
+            names = [node.module] if node.module else [alias.name for alias in node.names]
             found += [(node.lineno, name) for name in names]
     return found
+
+
+def imported_modules(path: Path, root: Path = ROOT) -> list[tuple[int, str]]:
+    """Top-level names a file imports from outside its own top-level package."""
+    return [(line, name.split(".")[0]) for line, name in imported_names(path, root)]
 
 
 def violations(package: str, root: Path = ROOT) -> list[str]:
     problems = []
     for path in sorted((root / package).rglob("*.py")):
-        for line, module in imported_modules(path, root):
+        for line, name in imported_names(path, root):
+            module = name.split(".")[0]
             if module in STDLIB or module == "__future__" or module == package:
                 continue
-            if module not in ALLOWED[package]:
-                problems.append(f"{path.relative_to(root)}:{line} imports {module}")
+            if module in ALLOWED[package]:
+                continue
+            if name in ALLOWED_MODULES.get(package, ()):
+                continue
+            shown = name if module in PACKAGES and ALLOWED_MODULES.get(package) else module
+            problems.append(f"{path.relative_to(root)}:{line} imports {shown}")
     return problems
 
 
@@ -77,6 +96,26 @@ def test_checker_catches_bad_imports(tmp_path: Path) -> None:
         "physics/bad.py:2 imports bpy",
         "physics/bad.py:3 imports mathutils",
         "physics/bad.py:4 imports motionnet_addon",
+    ]
+
+
+@pytest.mark.parametrize("package", ["robot", "handnet"])
+def test_robot_and_handnet_may_import_only_the_shared_helpers(package: str,
+                                                             tmp_path: Path) -> None:
+    """robot and handnet may use node_tree's atomic saves and excerpts, nothing else of it."""
+    (tmp_path / package).mkdir()
+    (tmp_path / package / "ok.py").write_text(
+        "from node_tree.atomic_file import atomic_write_text\nfrom node_tree.text import excerpt"
+        "\nimport node_tree.atomic_file\nfrom node_tree import text\n")
+    (tmp_path / package / "bad.py").write_text(
+        "from node_tree.graph import Graph\nimport node_tree\nfrom node_tree import errors\n"
+        "import node_tree.json_format\nfrom physics.search import archive\n")
+    assert violations(package, tmp_path) == [
+        f"{package}/bad.py:1 imports node_tree.graph",
+        f"{package}/bad.py:2 imports node_tree",
+        f"{package}/bad.py:3 imports node_tree.errors",
+        f"{package}/bad.py:4 imports node_tree.json_format",
+        f"{package}/bad.py:5 imports physics.search",
     ]
 
 

@@ -255,3 +255,80 @@ def test_group_interface_must_match_its_inner_nodes() -> None:
 def test_a_target_on_a_channel_without_targets_is_rejected() -> None:
     with pytest.raises(GraphError, match="takes no target"):
         compile_graph(constant_to("toe_heel_ratio", 0.5, target="left_foot"))
+
+
+# -- issue 15: pass-through groups, runaway nesting --------------------------------------------
+def wire_group() -> Group:
+    """A group whose input is linked straight to its output."""
+    inner = Graph()
+    inner.add("in", "GroupInput", interface=(("x", "scalar"),))
+    inner.add("out", "GroupOutput", interface=(("y", "scalar"),))
+    inner.link("in.x", "out.y")
+    return Group("wire", inner, inputs=(("x", "scalar"),), outputs=(("y", "scalar"),))
+
+
+def test_a_pass_through_group_compiles_to_its_outside_link() -> None:
+    outer = Graph()  # a group holding two wires in a row: passes through twice, nested
+    outer.add("in", "GroupInput", interface=(("x", "scalar"),))
+    outer.add("w1", "Group", group="wire")
+    outer.add("w2", "Group", group="wire")
+    outer.add("out", "GroupOutput", interface=(("y", "scalar"),))
+    outer.link("in.x", "w1.x")
+    outer.link("w1.y", "w2.x")
+    outer.link("w2.y", "out.y")
+    g = Graph(groups={"wire": wire_group(), "wires": Group(
+        "wires", outer, inputs=(("x", "scalar"),), outputs=(("y", "scalar"),))})
+    g.add("c", "Constant", value=0.5)
+    g.add("direct", "Group", group="wire")
+    g.add("nested", "Group", group="wires")
+    g.link("c", "direct.x")
+    g.link("c", "nested.x")
+    g.add("sum", "Add")
+    g.link("direct.y", "sum.values")
+    g.link("nested.y", "sum.values")
+    g.add("drive", "ControlOutput", targets=[{"channel": "toe_heel_ratio"}])
+    g.link("sum", "drive")
+    network = compile_graph(g)  # was: dangling link ... no node 'direct/in'
+    assert network.evaluate(0.0) == {ChannelKey("toe_heel_ratio"): 1.0}
+    assert [link.describe() for link in network.flat.links if link.to_node == "sum"] == [
+        "c.value -> sum.values", "c.value -> sum.values"]
+
+
+def test_a_pass_through_group_with_its_input_unlinked_names_the_group() -> None:
+    g = Graph(groups={"wire": wire_group()})
+    g.add("w", "Group", group="wire")
+    g.add("drive", "ControlOutput", targets=[{"channel": "toe_heel_ratio"}])
+    g.link("w.y", "drive")
+    with pytest.raises(MissingInputError) as error:
+        compile_graph(g)
+    assert error.value.nodes == ("w",) and error.value.sockets == ("y",)
+
+
+def nested_tens(levels: int) -> Graph:
+    """`levels` nested groups of 10 instances each: 10 ** levels Constant nodes inlined."""
+    groups = {}
+    inner = Graph()
+    inner.add("leaf", "Constant", value=1.0)
+    groups["g0"] = Group("g0", inner)
+    for level in range(1, levels):
+        body = Graph()
+        for index in range(10):
+            body.add(f"i{index}", "Group", group=f"g{level - 1}")
+        groups[f"g{level}"] = Group(f"g{level}", body)
+    g = Graph(groups=groups)
+    for index in range(10):
+        g.add(f"top{index}", "Group", group=f"g{levels - 1}")
+    return g
+
+
+def test_groups_that_inline_to_too_many_nodes_are_an_error_before_the_work() -> None:
+    from node_tree.graph import MAX_INLINED_NODES, inline_groups, inlined_node_count
+
+    assert inlined_node_count(nested_tens(3)) == len(inline_groups(nested_tens(3)).nodes) == 1000
+    g = nested_tens(6)  # 49 s and 229 MB before
+    with pytest.raises(GraphError) as error:
+        compile_graph(g)
+    assert str(error.value) == (
+        f"the groups inline to 1000000 nodes, more than {MAX_INLINED_NODES}: group node "
+        f"'top0' alone makes 100000 (nested groups multiply)")
+    assert error.value.nodes == ("top0",)

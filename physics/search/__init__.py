@@ -6,11 +6,11 @@ in worker processes (ProcessPoolExecutor) or on a Dask cluster; the result is th
 seed. Imports node_tree, mujoco, numpy and the stdlib; dask only lazily, in executors.py.
 """
 
-from .archive import Archive, RolloutRecord
+from .archive import Archive, ArchiveInUseError, RolloutRecord
 from .rbf import ParameterisedController, interpolate
 from .sampler import Progress, SearchCancelled, SearchResult, run_search
 from .spec import SearchSpec, load_spec, spec_from_dict
 
-__all__ = ["Archive", "ParameterisedController", "Progress", "RolloutRecord",
+__all__ = ["Archive", "ArchiveInUseError", "ParameterisedController", "Progress", "RolloutRecord",
            "SearchCancelled", "SearchResult", "SearchSpec", "interpolate", "load_spec",
            "run_search", "spec_from_dict"]

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from node_tree.errors import FormatError
 
+from .archive import ArchiveInUseError
 from .sampler import Progress, run_search
 from .spec import load_spec
 
@@ -42,6 +43,9 @@ def main(argv: list[str] | None = None) -> int:
     except FormatError as error:
         print(f"{archive}: {error}", file=sys.stderr)
         return 2
+    except ArchiveInUseError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"interrupted; {archive} keeps every finished rollout (use --resume)",
               file=sys.stderr)

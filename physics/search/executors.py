@@ -10,7 +10,9 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import multiprocessing
+import multiprocessing.connection
 import os
+import threading
 from collections.abc import Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor
 
@@ -24,12 +26,31 @@ def dask_available() -> bool:
     return importlib.util.find_spec("distributed") is not None
 
 
+def watch_parent() -> None:
+    """End this worker process when the process that started it is gone.
+
+    Why: a search killed with SIGKILL (or a crashed Blender) cannot shut its pool down; its
+    workers would wait for work forever, and with them the resource tracker. The parent's
+    sentinel (a pipe on POSIX, a process handle on Windows) becomes ready when it exits.
+    """
+    parent = multiprocessing.parent_process()
+    if parent is None or parent.sentinel is None:
+        return
+
+    def wait_for_parent() -> None:
+        multiprocessing.connection.wait([parent.sentinel])
+        os._exit(1)  # no clean-up to do: the parent that wanted the results is gone
+
+    threading.Thread(target=wait_for_parent, name="watch parent", daemon=True).start()
+
+
 @contextlib.contextmanager
 def local_executor(workers: int | None = None) -> Iterator[Executor]:
-    """Spawned worker processes: no inherited MuJoCo or Blender state, same on every OS."""
+    """Spawned worker processes: no inherited MuJoCo or Blender state, same on every OS;
+    each exits when this process does, however it ends."""
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers or default_workers(),
-                             mp_context=context) as executor:
+                             mp_context=context, initializer=watch_parent) as executor:
         yield executor
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from node_tree.atomic_file import atomic_write_text
 from node_tree.errors import FormatError
 
 
@@ -110,10 +111,8 @@ class ParameterisedController:
                              for o, p in self.examples]}
 
     def save(self, path: str | Path) -> None:
-        path = Path(path)
-        partial = path.with_suffix(path.suffix + ".partial")
-        partial.write_text(json.dumps(self.to_dict(), indent=1, default=_finite))
-        partial.replace(path)
+        """Write the export whole or not at all; no temporary file is left behind."""
+        atomic_write_text(path, json.dumps(self.to_dict(), indent=1, default=_finite))
 
     @classmethod
     def from_dict(cls, data: dict) -> ParameterisedController:

@@ -1,7 +1,10 @@
 """One rollout: a controller with a parameter vector, simulated for a few seconds.
 
 Runs in worker processes, so the task and the outcome are plain picklable data: the
-controller travels as JSON text and is compiled once per process.
+controller travels as JSON text and is compiled once per process. Any project error in a
+rollout (a graph that does not compile, a controller naming a joint the character lacks, a
+divergence, a NaN channel) ends that rollout as a failure with its error recorded; it never
+aborts the search.
 """
 
 from __future__ import annotations
@@ -57,8 +60,22 @@ def _body(name: str) -> str:
     return name.split(":", 1)[1]
 
 
+# what a rollout may raise for its controller and parameters: the project's typed errors, and
+# the arithmetic a huge or NaN number provokes in the stdlib and numpy
+ROLLOUT_FAILURES = (NodeTreeError, errors.PhysicsError, ValueError, ArithmeticError)
+
+
 def run_rollout(task: RolloutTask) -> RolloutOutcome:
-    """Simulate the task; a fall or a divergence is a global failure (fallen=True)."""
+    """Simulate the task; a fall, a divergence or any project error is a failure
+    (fallen=True, `error` says what happened)."""
+    try:
+        return _simulate(task)
+    except ROLLOUT_FAILURES as failure:  # before or after the ticks: nothing was measured
+        return RolloutOutcome(task.index, (math.nan,) * len(task.objective_names), math.nan,
+                              True, {}, f"{type(failure).__name__}: {failure}")
+
+
+def _simulate(task: RolloutTask) -> RolloutOutcome:
     base = compile_graph(_graph(task.controller_text))
     network = base.with_parameters(task.parameters)
     extras = [compile_graph(_graph(text)) for text in task.network_texts]
@@ -78,7 +95,7 @@ def run_rollout(task: RolloutTask) -> RolloutOutcome:
             for body in bodies:
                 highest[body] = max(highest[body], float(sim.body_position(body)[2]) - rest[body])
             fallen = fallen or sim.has_fallen()
-    except (errors.SimulationDivergedError, NodeTreeError, ValueError) as failure:
+    except ROLLOUT_FAILURES as failure:  # what was measured until then is kept
         fallen, error = True, f"{type(failure).__name__}: {failure}"
     results = dict(network.result_values())
     for extra in extras:

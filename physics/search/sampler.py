@@ -20,7 +20,7 @@ import numpy as np
 from node_tree.errors import FormatError
 from node_tree.json_format import loads
 
-from .archive import Archive, RolloutRecord
+from .archive import Archive, RolloutRecord, lock_archive
 from .executors import executor_for
 from .rbf import ParameterisedController, interpolate
 from .rollout import RolloutOutcome, RolloutTask, run_rollout
@@ -159,13 +159,15 @@ def run_search(spec: SearchSpec, archive_path: str | Path, *, resume: bool = Fal
 
     `progress` is called after every batch; returning False or raising SearchCancelled stops
     the search cleanly (finished rollouts are already on disk). `executor` overrides
-    `workers`/`address`; `budget` overrides the spec's (to stop early, then resume).
+    `workers`/`address`; `budget` overrides the spec's (to stop early, then resume). The
+    archive is locked for the run: a second search on it raises ArchiveInUseError.
     """
-    archive = Archive(archive_path, spec.fingerprint(), resume=resume)
-    if executor is None:
-        with executor_for(workers, address) as owned:
-            return _search(spec, archive, owned, budget or spec.budget, progress)
-    return _search(spec, archive, executor, budget or spec.budget, progress)
+    with lock_archive(archive_path):  # ArchiveInUseError while another search writes it
+        archive = Archive(archive_path, spec.fingerprint(), resume=resume)
+        if executor is None:
+            with executor_for(workers, address) as owned:
+                return _search(spec, archive, owned, budget or spec.budget, progress)
+        return _search(spec, archive, executor, budget or spec.budget, progress)
 
 
 def _search(spec: SearchSpec, archive: Archive, executor: Executor, budget: int,

@@ -14,12 +14,17 @@ from pathlib import Path
 
 from node_tree.errors import FormatError, NodeTreeError
 from node_tree.json_format import loads as load_graph_text
+from node_tree.text import excerpt
 
 DESCRIPTOR_PREFIXES = ("max_height:", "final_height:")
 KERNELS = ("gaussian", "thin_plate")
 _TOP = ("version", "controller", "parameters", "cost", "objective", "networks", "search")
 _SEARCH = ("budget", "seed", "rollout_seconds", "tries_before_growth", "growth", "k", "batch",
            "round_spread", "kernel", "smoothing", "discovery_successes")
+LARGEST_INTEGER = 2**63 - 1  # budgets, seeds, counts: what numpy and the archive carry
+# a rollout is simulated tick by tick in one worker: an hour is far beyond any useful rollout,
+# and the tick count of 1e308 s overflows
+MAX_ROLLOUT_SECONDS = 3600.0
 
 
 @dataclass(frozen=True)
@@ -88,43 +93,61 @@ def _object(value: object, path: str, allowed: tuple[str, ...]) -> dict:
 
 
 def _number(value: object, path: str, positive: bool = False,
-            minimum: float | None = None) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise FormatError(path, f"expected a finite number, got {value!r}")
-    if positive and value <= 0:
-        raise FormatError(path, f"must be positive, got {value!r}")
-    if minimum is not None and value < minimum:
-        raise FormatError(path, f"must be at least {minimum:g}, got {value!r}")
-    return float(value)
+            minimum: float | None = None, maximum: float | None = None) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise FormatError(path, f"expected a finite number, got {excerpt(value)}")
+    try:
+        number = float(value)  # an integer like 10**400 has no float
+    except OverflowError:
+        number = math.inf
+    if not math.isfinite(number):
+        raise FormatError(path, f"expected a finite number, got {excerpt(value)}")
+    if positive and number <= 0:
+        raise FormatError(path, f"must be positive, got {excerpt(value)}")
+    if minimum is not None and number < minimum:
+        raise FormatError(path, f"must be at least {minimum:g}, got {excerpt(value)}")
+    if maximum is not None and number > maximum:
+        raise FormatError(path, f"must be at most {maximum:g}, got {excerpt(value)}")
+    return number
 
 
 def _integer(value: object, path: str, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise FormatError(path, f"expected an integer, got {value!r}")
+        raise FormatError(path, f"expected an integer, got {excerpt(value)}")
     if value < minimum:
-        raise FormatError(path, f"must be at least {minimum}, got {value}")
+        raise FormatError(path, f"must be at least {minimum}, got {excerpt(value)}")
+    if value > LARGEST_INTEGER:
+        raise FormatError(path, f"must be at most 2**63 - 1, got {excerpt(value)}")
     return value
 
 
 def _string(value: object, path: str) -> str:
     if not isinstance(value, str) or not value:
-        raise FormatError(path, f"expected a non-empty string, got {value!r}")
+        raise FormatError(path, f"expected a non-empty string, got {excerpt(value)}")
     return value
 
 
 def _list(value: object, path: str, nonempty: bool = True) -> list:
     if not isinstance(value, list) or (nonempty and not value):
         raise FormatError(path, f"expected a {'non-empty ' if nonempty else ''}array, "
-                                f"got {value!r}")
+                                f"got {excerpt(value)}")
     return value
+
+
+def _utf8(raw: bytes, path: str, file: Path) -> str:
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise FormatError(path, f"{file} is not UTF-8 text (byte offset {error.start})") \
+            from None
 
 
 def _read_text(relative: str, base: Path, path: str) -> tuple:
     file = (base / relative).resolve()
     try:
-        text = file.read_text()
+        text = _utf8(file.read_bytes(), path, file)
     except OSError as error:
-        raise FormatError(path, f"cannot read {file}: {error.strerror}") from None
+        raise FormatError(path, f"cannot read {file}: {error.strerror or error}") from None
     try:
         graph = load_graph_text(text)
     except FormatError as error:
@@ -138,22 +161,78 @@ def _results(graph) -> set[str]:
     return {node.properties.get("name", "cost") for node in graph.nodes if node.kind == "Result"}
 
 
+class _Object(dict):
+    """A JSON object as parsed, remembering the first key it was given twice."""
+
+    duplicate: str | None = None
+
+
+def _object_pairs(pairs: list[tuple[str, object]]) -> _Object:
+    result = _Object()
+    for key, value in pairs:
+        if key in result and result.duplicate is None:
+            result.duplicate = key
+        result[key] = value
+    return result
+
+
+def _first_duplicate(value: object, path: str = "$") -> str | None:
+    """The JSON path of the first key given twice in one object (JSON keeps only the last)."""
+    if isinstance(value, _Object):
+        if value.duplicate is not None:
+            return f"{path}.{value.duplicate}"
+        items = value.items()
+    elif isinstance(value, list):
+        items = ((f"[{i}]", item) for i, item in enumerate(value))
+    else:
+        return None
+    for key, item in items:
+        found = _first_duplicate(item, f"{path}{key}" if key.startswith("[") else
+                                 f"{path}.{key}")
+        if found is not None:
+            return found
+    return None
+
+
+def parse_spec_text(raw: bytes | str, where: str = "spec") -> object:
+    """Spec JSON as data; bytes that are not UTF-8, bad JSON, nesting too deep for Python,
+    huge integers and duplicate keys are FormatErrors (the spec's meaning must be what the
+    user sees in the file, not the last of two keys)."""
+    text = _utf8(raw, "$", Path(where)) if isinstance(raw, bytes) else raw
+    try:
+        data = json.loads(text, object_pairs_hook=_object_pairs)
+    except json.JSONDecodeError as error:
+        raise FormatError("$", f"invalid JSON at line {error.lineno}: {error.msg}") from None
+    except RecursionError:
+        raise FormatError("$", "invalid JSON: nested too deeply") from None
+    except ValueError as error:  # an integer of more digits than Python converts
+        raise FormatError("$", f"invalid JSON: {excerpt(str(error))}") from None
+    try:
+        duplicate = _first_duplicate(data)
+    except RecursionError:
+        raise FormatError("$", "invalid JSON: nested too deeply") from None
+    if duplicate is not None:
+        raise FormatError(duplicate, "this key is given twice in the same object")
+    return data
+
+
 def load_spec(path: str | Path) -> SearchSpec:
     """Read and validate a spec file; paths inside it are relative to the file."""
     path = Path(path)
     try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as error:
-        raise FormatError("$", f"invalid JSON at line {error.lineno}: {error.msg}") from None
-    return spec_from_dict(data, path.parent)
+        raw = path.read_bytes()
+    except OSError as error:
+        raise FormatError("$", f"cannot read {path}: {error.strerror or error}") from None
+    return spec_from_dict(parse_spec_text(raw, str(path)), path.parent)
 
 
 def spec_from_dict(data: object, base: str | Path = ".") -> SearchSpec:
     """Validate parsed spec data (see load_spec)."""
     base = Path(base)
     top = _object(data, "$", _TOP)
-    if top.get("version", 1) != 1:
-        raise FormatError("$.version", f"unsupported version {top['version']!r}; expected 1")
+    version = top.get("version", 1)
+    if isinstance(version, bool) or version != 1:
+        raise FormatError("$.version", f"unsupported version {excerpt(version)}; expected 1")
     controller_text, graph = _read_text(_string(_need(top, "controller", "$"), "$.controller"),
                                         base, "$.controller")
     results = _results(graph)
@@ -170,7 +249,8 @@ def spec_from_dict(data: object, base: str | Path = ".") -> SearchSpec:
     if cost_name not in results:
         raise FormatError("$.cost.result", f"no Result node named '{cost_name}'; the networks "
                                            f"have {sorted(results) or 'none'}")
-    max_cost = _number(cost["max"], "$.cost.max") if "max" in cost else math.inf
+    # a cost is an effort or an error: a negative maximum is a typo that no rollout can meet
+    max_cost = _number(cost["max"], "$.cost.max", minimum=0.0) if "max" in cost else math.inf
     objective = _object(_need(top, "objective", "$"), "$.objective",
                         ("names", "range", "tolerance"))
     names = _list(_need(objective, "names", "$.objective"), "$.objective.names")
@@ -188,7 +268,7 @@ def spec_from_dict(data: object, base: str | Path = ".") -> SearchSpec:
     for i, pair in enumerate(ranges):
         where = f"$.objective.range[{i}]"
         if not isinstance(pair, list) or len(pair) != 2:
-            raise FormatError(where, f"expected [low, high], got {pair!r}")
+            raise FormatError(where, f"expected [low, high], got {excerpt(pair)}")
         low, high = (_number(v, f"{where}[{j}]") for j, v in enumerate(pair))
         if low >= high:
             raise FormatError(where, f"low {low} must be below high {high}")
@@ -200,7 +280,8 @@ def spec_from_dict(data: object, base: str | Path = ".") -> SearchSpec:
     for key, reader in (
             ("budget", lambda v, p: _integer(v, p, 1)),
             ("seed", lambda v, p: _integer(v, p, 0)),
-            ("rollout_seconds", lambda v, p: _number(v, p, positive=True)),
+            ("rollout_seconds",
+             lambda v, p: _number(v, p, positive=True, maximum=MAX_ROLLOUT_SECONDS)),
             ("tries_before_growth", lambda v, p: _integer(v, p, 1)),
             ("growth", lambda v, p: _number(v, p, positive=True)),
             ("k", lambda v, p: _integer(v, p, 1)),
@@ -213,7 +294,7 @@ def spec_from_dict(data: object, base: str | Path = ".") -> SearchSpec:
     if "kernel" in search:
         if search["kernel"] not in KERNELS:
             raise FormatError("$.search.kernel", f"expected one of {', '.join(KERNELS)}, "
-                                                 f"got {search['kernel']!r}")
+                                                 f"got {excerpt(search['kernel'])}")
         options["kernel"] = search["kernel"]
     return SearchSpec(controller_text=controller_text, parameters=parameters,
                       objective_names=tuple(names), objective_range=tuple(objective_range),
@@ -230,6 +311,9 @@ def _parameters(graph, overrides: object) -> tuple[Parameter, ...]:
         item = _object(item, where, ("node", "path", "low", "high", "limit_low", "limit_high"))
         key = (_string(_need(item, "node", where), f"{where}.node"),
                _string(_need(item, "path", where), f"{where}.path"))
+        if key in changed:
+            raise FormatError(where, f"{key[0]}:{key[1]} is given twice; the first is at "
+                                     f"{changed[key]['_where']}")
         if key not in exposed:
             raise FormatError(where, f"{key[0]}:{key[1]} is not an exposed parameter of the "
                                      f"controller; it exposes "
@@ -246,5 +330,8 @@ def _parameters(graph, overrides: object) -> tuple[Parameter, ...]:
         if not (parameter.limit_low <= parameter.low < parameter.high <= parameter.limit_high):
             raise FormatError(where, f"{key[0]}:{key[1]}: need limit_low <= low < high <= "
                                      f"limit_high, got {parameter}")
+        if not math.isfinite(parameter.high - parameter.low):
+            raise FormatError(where, f"{key[0]}:{key[1]}: the range [{parameter.low:g}, "
+                                     f"{parameter.high:g}] is too wide to sample")
         result.append(parameter)
     return tuple(result)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -27,6 +28,22 @@ def test_push_specs_parse_and_bad_ones_say_the_form():
                                                                 2.0, 0.25)
     with pytest.raises(Exception, match="BODY:FX,FY,FZ@START"):
         PushSpec.parse("torso:100,0@2+0.2")
+
+
+@pytest.mark.parametrize(("text", "part"), [
+    ("torso:100,0,0@nan+0.2", "START"), ("torso:100,0,0@-1+0.2", "START"),
+    ("torso:100,0,0@2+-0.2", "DURATION"), ("torso:100,0,0@2+0", "DURATION"),
+    ("torso:nan,0,0@2+0.2", "force"), ("torso:0,0,inf@2+0.2", "force"),
+])
+def test_push_specs_refuse_numbers_that_would_never_push(text, part):
+    """A NaN start compares false with every time, so the push never happened."""
+    import argparse
+
+    with pytest.raises(argparse.ArgumentTypeError, match=rf"^push '{re.escape(text)}': "
+                                                         rf".*{part}"):
+        PushSpec.parse(text)
+    push = PushSpec.parse("torso:100,0,-5@2+0.25")
+    assert PushSpec.parse(push.label()) == push
 
 
 def test_take_then_export(tmp_path):

@@ -150,6 +150,34 @@ def test_joint_map_survives_json_and_the_blend(humanoid, tmp_path):
     assert joint_map_of(obj).to_dict() == original
 
 
+@pytest.mark.parametrize(("change", "field"), [
+    ({"min_ticks": -(2**40)}, "min_ticks"),  # a 64-bit tick: Blender's IntProperty is 32-bit
+    ({"zero_offset": 10**400}, "zero_offset"),
+    ({"ticks_per_radian": 10**400}, "ticks_per_radian"),
+    ({"name": "n" * 80}, "name"),  # Blender would cut the name
+    ({"bone": "\ud800"}, "bone"),  # a lone surrogate: no Blender string holds it
+])
+def test_a_bad_joint_map_file_changes_nothing_and_is_reported(humanoid, tmp_path, change,
+                                                              field):
+    """The whole file is checked first: a bad value on the 6th of 30 motors must not leave
+    5 motors and a traceback."""
+    original = joint_map_of(humanoid).to_dict()
+    broken = json.loads(json.dumps(original))
+    broken["joints"][5].update(change)
+    path = tmp_path / "broken.json"
+    path.write_text(json.dumps(broken))
+    with pytest.raises(RuntimeError, match=rf"joints\[5\]\.{field}") as error:
+        bpy.ops.motionnet.robot_import_joint_map(filepath=str(path))
+    assert "Traceback" not in str(error.value) and len(str(error.value)) < 400
+    assert joint_map_of(humanoid).to_dict() == original
+    path.write_bytes(json.dumps(original).encode().replace(b"left_thigh", b"left\xfethigh"))
+    with pytest.raises(RuntimeError, match=r"not UTF-8 text \(byte offset \d+\)"):
+        bpy.ops.motionnet.robot_import_joint_map(filepath=str(path))
+    with pytest.raises(RuntimeError, match=r"cannot be read \(Is a directory\)"):
+        bpy.ops.motionnet.robot_import_joint_map(filepath=str(tmp_path))
+    assert joint_map_of(humanoid).to_dict() == original
+
+
 def test_live_pose_reads_the_simulated_joint_angles(humanoid):
     """The pose the simulation writes, read back through the joint map: hinge and universal
     goals are MuJoCo's joint angles in ticks; ball joints recompose to MuJoCo's rotation."""

@@ -66,6 +66,20 @@ def test_a_diverging_simulation_stops_with_a_report(scene):
     assert runner.tick() == report  # stopped: no further steps, no exception
 
 
+def test_a_network_error_while_running_stops_with_a_report():
+    from physics.humanoid import default_humanoid
+
+    graph = Graph()  # loads and compiles; its period is below the resolution of any tick time
+    graph.add("stance", "StepFunction", keys=((0.0, 1.0), (5e-324, 0.0)), periodic=True)
+    graph.add("out", "ControlOutput", targets=[{"channel": "stance_state"}])
+    graph.link("stance", "out")
+    runner = SimulationRunner(default_humanoid(), graph)
+    report = runner.run(0.5)
+    assert not report.ok and report.time < 0.05  # stopped at once, not after 0.5 s
+    assert report.error.startswith("node 'stance': periodic step keys repeat every 5e-324 s")
+    assert runner.tick() == report  # stopped: no further steps, no exception
+
+
 def test_simulate_operator_runs_headless(scene):
     assert bpy.ops.motionnet.simulate(seconds=0.5) == {"FINISHED"}
     assert "t =   0.50 s" in scene.motionnet.status

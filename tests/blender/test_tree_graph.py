@@ -121,3 +121,43 @@ def test_a_trajectory_becomes_a_vector_and_back(empty_file):
         assert len(splines) == 3 and splines[0] == splines[2]
         bpy.ops.motionnet.trajectory_components(vector=False)
     assert len(tree_to_graph(tree).node(node.name).properties["splines"]) == 1
+
+
+def test_one_output_linked_twice_into_add_keeps_both_links(empty_file):
+    from node_tree.network import compile_graph
+
+    graph = Graph()
+    graph.add("x", "Constant", value=0.25)
+    graph.add("sum", "Add")
+    graph.link("x", "sum.values")
+    graph.link("x", "sum.values")  # Add(x, x)
+    graph.add("out", "ControlOutput", targets=[{"channel": "toe_heel_ratio"}])
+    graph.link("sum", "out")
+    tree = graph_to_tree(graph, fps=60.0)
+    back = tree_to_graph(tree, fps=60.0)
+    assert list(compile_graph(back).evaluate(0.0).values()) == [0.5]  # was 0.25
+    assert back == normalised(graph)
+    assert back.reroutes == [] and [k.via for k in back.links] == [()] * 3  # no layout added
+    assert tree_to_graph(graph_to_tree(back, fps=60.0), fps=60.0) == back
+
+
+def test_step_keys_on_one_float32_frame_are_an_error_naming_node_and_key(empty_file):
+    from motionnet_addon.errors import ConversionError
+
+    graph = Graph()
+    graph.add("beat", "StepFunction", keys=((0.0, 1.0), (0.5, 0.0), (0.5 + 1e-9, 1.0)),
+              periodic=True)
+    graph.add("out", "ControlOutput", targets=[{"channel": "stance_state"}])
+    graph.link("beat", "out")
+    before = (len(bpy.data.node_groups), len(bpy.data.actions))
+    with pytest.raises(ConversionError) as error:
+        graph_to_tree(graph, fps=60.0)
+    assert str(error.value) == (
+        "node 'beat': step key 2 at 0.500000001 s falls on the frame of key 1 (0.5 s) in "
+        "Blender's float32 frames at 60 fps; keys must be further apart")
+    assert error.value.nodes == ("beat",)
+    assert (len(bpy.data.node_groups), len(bpy.data.actions)) == before
+    graph.node("beat").properties["keys"] = ((0.0, 1.0), (1e300, 0.0))
+    with pytest.raises(ConversionError, match=r"^node 'beat': step key 1 at 1e\+300 s is "
+                                              r"beyond Blender's frame range at 60 fps"):
+        graph_to_tree(graph, fps=60.0)

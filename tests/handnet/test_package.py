@@ -9,6 +9,8 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[2] / "handnet"
 ALLOWED = {"numpy", "cv2", "mujoco"}
+# the two shared helpers of node_tree that every pure package may use (tests/test_layering.py)
+SHARED = {"node_tree.atomic_file", "node_tree.text"}
 MUJOCO_MODULES = {"synthetic.py", "shadow_hand.py"}
 
 
@@ -17,9 +19,11 @@ def absolute_imports(path: Path) -> list[tuple[int, str]]:
     found = []
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
-            found += [(node.lineno, alias.name.split(".")[0]) for alias in node.names]
+            found += [(node.lineno, alias.name if alias.name in SHARED
+                       else alias.name.split(".")[0]) for alias in node.names]
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            found.append((node.lineno, node.module.split(".")[0]))
+            found.append((node.lineno, node.module if node.module in SHARED
+                          else node.module.split(".")[0]))
     return found
 
 
@@ -32,7 +36,7 @@ def test_only_allowed_modules_and_relative_imports() -> None:
         for line, module in absolute_imports(path):
             if module == "handnet":
                 problems.append(f"{path.name}:{line} imports handnet absolutely (use '.')")
-            elif module not in stdlib and module not in ALLOWED:
+            elif module not in stdlib and module not in ALLOWED | SHARED:
                 problems.append(f"{path.name}:{line} imports {module}")
             elif module == "mujoco" and path.name not in MUJOCO_MODULES:
                 problems.append(f"{path.name}:{line} imports mujoco outside the synthetic camera")

@@ -1042,8 +1042,15 @@ class NpzKind(Kind):
     file_name = "file.npz"
 
     def base_arrays(self) -> dict:
-        with np.load(io.BytesIO(self.base_bytes), allow_pickle=False) as data:
-            return {key: data[key] for key in data.files}
+        """The valid file's arrays, read once (copies are handed out): the mutants are made
+        without reading an npz again, so the harness never fails where the product is judged
+        (numpy 1.26 parses array headers with ast, which CPython 3.11 can leave in a state
+        where a later parse raises SystemError)."""
+        cached = getattr(self, "_base_arrays", None)
+        if cached is None:
+            with np.load(io.BytesIO(self.base_bytes), allow_pickle=False) as data:
+                cached = self._base_arrays = {key: data[key] for key in data.files}
+        return {key: value.copy() for key, value in cached.items()}
 
     def strategy(self):
         arrays = self.base_arrays()

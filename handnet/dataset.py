@@ -27,7 +27,10 @@ from .preprocess import CaptureVolume, PreprocessConfig, follow, locate_hand, pr
 FORMAT = "motionnet.handnet.dataset"
 VERSION = 1
 # what np.load and reading its members raise for a file that is not a whole npz
-NPZ_ERRORS = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error)
+# what np.load raises for a damaged file; a deeply nested array header makes Python 3.11's ast
+# (numpy 1.26 parses headers with it) raise SystemError or RecursionError
+NPZ_ERRORS = (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, SystemError,
+              RecursionError)
 
 
 @dataclass

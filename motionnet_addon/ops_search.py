@@ -80,14 +80,16 @@ def default_folder(spec_path: str | Path, tree_name: str = "") -> Path:
 
 
 def _spec_data(spec_path: Path) -> dict:
+    """The spec file's data, read as the search reads it (physics.search.spec: UTF-8, no
+    duplicate keys, no nesting too deep, no huge integers), or a typed error."""
     from node_tree.errors import FormatError
+    from physics.search.spec import parse_spec_text
 
     try:
-        data = json.loads(spec_path.read_text())
+        raw = spec_path.read_bytes()
     except OSError as error:
         raise SearchError(f"cannot read the search spec {spec_path}: {error.strerror}") from None
-    except json.JSONDecodeError as error:
-        raise FormatError("$", f"invalid JSON at line {error.lineno}: {error.msg}") from None
+    data = parse_spec_text(raw, str(spec_path))
     if not isinstance(data, dict):
         raise FormatError("$", f"expected an object, got {type(data).__name__}")
     return data

@@ -75,7 +75,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .channels import COMPONENTS, CONTROL_CHANNELS
-from .errors import CycleError, FormatError, GraphError
+from .errors import CycleError, FormatError, GraphError, NodeTreeError
 from .graph import (
     ExposedParameter,
     Frame,
@@ -825,9 +825,9 @@ def graph_from_dict(data: object, validate: bool = True) -> Graph:
         raise
     except RecursionError:
         raise FormatError("$", "the document is nested too deeply") from None
-    except Exception as error:  # noqa: BLE001 - the contract: a FormatError, never another
+    except NodeTreeError as error:  # a graph, spline or parameter the reader let through
         raise FormatError("$", f"cannot read the controller: {type(error).__name__}: "
-                               f"{error}") from None
+                               f"{excerpt(str(error), 300)}") from None
 
 
 def _check_text(data: object) -> None:

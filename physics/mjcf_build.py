@@ -139,7 +139,7 @@ def build_model(character: Character, options: WorldOptions = WorldOptions()) ->
     spec = build_spec(character, options)
     try:
         return spec.compile()
-    except Exception as error:  # MuJoCo raises ValueError with its compiler message
+    except (ValueError, mujoco.FatalError) as error:  # MuJoCo's compiler message
         raise ModelError(f"MuJoCo could not compile '{character.name}': {error}") from error
 
 
@@ -167,5 +167,5 @@ def to_mjcf(character: Character, options: WorldOptions = WorldOptions()) -> str
     try:
         spec.compile()
         return spec.to_xml()
-    except Exception as error:
+    except (ValueError, mujoco.FatalError) as error:
         raise ModelError(f"cannot export '{character.name}' as MJCF: {error}") from error

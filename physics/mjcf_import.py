@@ -168,7 +168,7 @@ def _load(path_or_xml: str | os.PathLike[str]) -> tuple[mujoco.MjModel, str]:
         label = "MJCF string"
         try:
             return mujoco.MjModel.from_xml_string(path_or_xml), label
-        except Exception as error:  # MuJoCo raises ValueError with its parser message
+        except (ValueError, mujoco.FatalError) as error:  # MuJoCo's parser message
             raise ModelError(f"MuJoCo could not load the {label}: {error}") from error
     path = Path(path_or_xml)
     if not path.is_file():
@@ -183,7 +183,7 @@ def _load(path_or_xml: str | os.PathLike[str]) -> tuple[mujoco.MjModel, str]:
             from None
     try:
         return mujoco.MjModel.from_xml_path(str(path)), str(path)
-    except Exception as error:
+    except (ValueError, mujoco.FatalError) as error:
         raise ModelError(f"MuJoCo could not load MJCF file '{path}': {error}") from error
 
 

@@ -352,3 +352,24 @@ def test_kill_9_of_a_cli_search_ends_its_workers_and_resource_tracker(tmp_path,
     for pid in left:  # do not leave them behind even when the test fails
         os.kill(pid, signal.SIGKILL)
     assert left == []
+
+
+def test_a_record_with_a_parameter_too_many_does_not_replay(tmp_path) -> None:
+    """Resuming an archive whose record holds one parameter more than the spec searches is a
+    FormatError naming the line, not numpy's broadcasting error (found by bench/fuzz.py)."""
+    data = demo_spec()
+    data["search"].update(budget=3, batch=3, rollout_seconds=0.2)
+    spec = spec_from_dict(data)
+    path = tmp_path / "archive.jsonl"
+    run_search(spec, path, workers=1)
+    lines = path.read_text().splitlines()
+    record = json.loads(lines[2])
+    record["parameters"] = [*record["parameters"], record["parameters"][0]]
+    lines[2] = json.dumps(record)
+    path.write_text("\n".join(lines) + "\n")
+    before = path.read_bytes()
+    with pytest.raises(FormatError) as error:
+        run_search(spec, path, workers=1, resume=True)
+    assert error.value.path == f"{path}:3.parameters"
+    assert "does not replay" in str(error.value)
+    assert path.read_bytes() == before

@@ -188,7 +188,8 @@ def _search(spec: SearchSpec, archive: Archive, executor: Executor, budget: int,
         for plan in plans:
             if plan.index < len(known):
                 record = known[plan.index]
-                if not np.allclose(record.parameters, plan.parameters, rtol=1e-12, atol=1e-12):
+                if len(record.parameters) != len(plan.parameters) or not np.allclose(
+                        record.parameters, plan.parameters, rtol=1e-12, atol=1e-12):
                     raise FormatError(f"{archive.path}:{plan.index + 2}.parameters",
                                       "the archive does not replay under this spec and seed")
                 archive.records.append(record)

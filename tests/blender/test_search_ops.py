@@ -332,3 +332,20 @@ def test_a_scheduler_on_another_machine_waits_for_online_access(spec_file, empty
                             ("rfc2217://[fe80::1]:2217", True)):
         assert online.is_remote(address) is remote, address
     assert online.offline_refusal("tcp://127.0.0.1:8786") == ""
+
+
+@pytest.mark.parametrize(("text", "found"), [
+    (b'{"version": 1, "version": 1}', "given twice"),
+    (b'{"version": 1, "controller": "caf\xe9.json"}', "not UTF-8"),
+])
+def test_the_panel_reads_a_spec_as_the_search_does(text, found, spec_file, empty_file,
+                                                   tmp_path) -> None:
+    """The Search panel's spec (read in Blender for the scene's tree) is read by the same
+    rules as the command line: duplicate keys and bytes that are not UTF-8 are errors."""
+    bad = tmp_path / "bad_spec.json"
+    bad.write_bytes(text)
+    settings = _settings(bad, tmp_path / "out")
+    bpy.context.scene.motionnet.tree = import_controller(str(CONTROLLERS / "search_demo.json"))
+    with pytest.raises(RuntimeError, match="search:"):
+        bpy.ops.motionnet.search()
+    assert found in settings.spec_error

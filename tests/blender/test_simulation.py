@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import bpy
 import numpy as np
 import pytest
@@ -117,13 +115,9 @@ def test_bake_writes_take_1_with_foreach_set_then_take_2(scene):
     obj = scene.motionnet.character
     runner = SimulationRunner.from_scene(scene, write_pose=False)
     baker = TakeBaker(runner, obj, scene.frame_start, scene.frame_end, 60.0)
-    started = time.perf_counter()
     while not baker.step(30):
         pass
-    simulated = time.perf_counter() - started
-    started = time.perf_counter()
     track = baker.finish()
-    written = time.perf_counter() - started
     assert track.name == "Take 1"
     (strip,) = track.strips
     action = strip.action
@@ -136,7 +130,8 @@ def test_bake_writes_take_1_with_foreach_set_then_take_2(scene):
     assert np.array_equal(keys[0::2], np.arange(1, 62, dtype=np.float32))
     assert np.array_equal(keys[1::2], baker.locations[:, 0, 2].astype(np.float32))
     assert {k.interpolation for k in fcurve.keyframe_points} == {"LINEAR"}
-    assert written < 0.5 * simulated  # one foreach_set per curve, not a key at a time
+    # how fast the keys are written (one foreach_set per curve) is bench/blender_writeback.py's
+    # bake_share, measured against the simulation in the same run, not a timed test
     # the take plays back: the pose at frame 31 is the simulated pose at 0.5 s
     scene.frame_set(31)
     bpy.context.view_layer.update()

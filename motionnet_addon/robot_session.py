@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from robot.client import RobotClient, SendReport
-from robot.errors import JointMapError, LinkError, SafetyError
+from robot.errors import JointMapError, LinkError, RobotError, SafetyError
 from robot.joint_map import AXES, JointMap, JointSpec
 from robot.link import DEFAULT_BAUDRATE
 from robot.messages import FLAG_ESTOP, PRESSURE_SENSORS, DataLog, Status
@@ -294,7 +294,7 @@ class RobotSession:
     def close(self) -> None:
         try:
             self.poll()
-        except Exception:  # noqa: BLE001 - closing must not fail on a dead link
+        except (RobotError, OSError, ValueError):  # closing must not fail on a dead link
             pass
         try:
             self.client.close()

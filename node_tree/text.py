@@ -16,7 +16,7 @@ def excerpt(value: object, limit: int = EXCERPT_LIMIT) -> str:
     lone surrogates and other unprintable characters are escaped, so the message encodes."""
     try:
         text = repr(value)
-    except Exception:  # noqa: BLE001 - a value whose repr fails is still named
+    except (TypeError, ValueError, RecursionError):  # a value whose repr fails is still named
         text = f"<{type(value).__name__}>"
     text = text.encode("ascii", "backslashreplace").decode("ascii") \
         if not text.isprintable() else text

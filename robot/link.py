@@ -21,7 +21,7 @@ def list_serial_ports() -> list[str]:
     try:
         from serial.tools import list_ports
         found = [port.device for port in list_ports.comports()]
-    except Exception:  # noqa: BLE001 - list_ports is platform code; fall back to a glob
+    except (ImportError, OSError, ValueError):  # platform code (sysfs, the registry): the glob
         found = []
     extra = glob.glob("/dev/ttyUSB*") + glob.glob("/dev/ttyACM*") + glob.glob("/dev/serial/by-id/*")
     return sorted(set(found) | set(extra))

@@ -1041,6 +1041,15 @@ class NpzKind(Kind):
     compressed = True
     file_name = "file.npz"
 
+    def save_over_base(self, ctx, case, loaded: list, base, loader, label: str) -> None:
+        """Save what loaded (or the valid object) over a copy of the valid file, under the
+        case's file-size limit: the old file must stay whole."""
+        if loaded or case[1] is not None:
+            existing = ctx.folder / "existing.npz"
+            existing.write_bytes(self.base_bytes)
+            source = loaded[0] if loaded else base
+            ctx.save_over(existing, lambda: source.save(existing), loader, case[1], label)
+
     def base_arrays(self) -> dict:
         """The valid file's arrays, read once (copies are handed out): the mutants are made
         without reading an npz again, so the harness never fails where the product is judged
@@ -1191,15 +1200,8 @@ class DatasetKind(NpzKind):
             loaded[0].targets("one_hot")
             loaded[0].targets("gaussian")
 
-        def save() -> None:
-            if loaded or case[1] is not None:
-                existing = ctx.folder / "existing.npz"
-                existing.write_bytes(self.base_bytes)
-                source = loaded[0] if loaded else self.base_set
-                ctx.save_over(existing, lambda: source.save(existing), self.Dataset.load,
-                              case[1], "Dataset.save")
-
-        ctx.run_and_save(main, save)
+        ctx.run_and_save(main, lambda: self.save_over_base(ctx, case, loaded, self.base_set,
+                                                           self.Dataset.load, "Dataset.save"))
 
 
 class NetworkKind(NpzKind):
@@ -1229,15 +1231,9 @@ class NetworkKind(NpzKind):
             loaded[0].predict(np.zeros(loaded[0].inputs, np.float32))
             self.Net.load(path, inputs=16, outputs=3)
 
-        def save() -> None:
-            if loaded or case[1] is not None:
-                existing = ctx.folder / "existing.npz"
-                existing.write_bytes(self.base_bytes)
-                source = loaded[0] if loaded else self.base_net
-                ctx.save_over(existing, lambda: source.save(existing), self.Net.load, case[1],
-                              "TwoLayerPerceptron.save")
-
-        ctx.run_and_save(main, save)
+        ctx.run_and_save(main, lambda: self.save_over_base(ctx, case, loaded, self.base_net,
+                                                           self.Net.load,
+                                                           "TwoLayerPerceptron.save"))
 
 
 class JointMapKind(Kind):

@@ -11,6 +11,7 @@ SAME_PYTHON = -c "import sys; sys.exit(sys.version_info[:2] != tuple(map(int, '$
 .PHONY: setup demo test test-blender test-blender-all lint typecheck bench extension clean
 
 setup: $(STAMP)
+	$(PY) tools/dev_link.py
 
 $(STAMP): pyproject.toml requirements.lock
 	$(PY) $(call SAME_PYTHON,3.13) 2>/dev/null || (rm -rf $(VENV) && $(PYTHON) -m venv $(VENV))
@@ -22,7 +23,7 @@ $(STAMP): pyproject.toml requirements.lock
 	touch $(STAMP)
 
 demo: setup
-	$(PY) -m motionnet_addon demo --out demo_out
+	$(PY) -m motionnet demo --out demo_out
 
 lint: setup
 	$(PY) -m ruff check .
@@ -56,6 +57,7 @@ $(LINE_VENV)/.installed: pyproject.toml requirements.lock requirements-py311.loc
 	  -c $(LINE_VENV)/constraints.txt
 	$(LINE_VENV)/bin/python tools/pinned_requirements.py models > $(LINE_VENV)/models.txt
 	$(LINE_VENV)/bin/python -m pip install --quiet --no-deps -r $(LINE_VENV)/models.txt
+	$(LINE_VENV)/bin/python tools/dev_link.py
 	touch $@
 
 test-blender: $(LINE_VENV)/.installed

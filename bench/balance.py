@@ -14,8 +14,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from physics.control import Controller, ControlTargets  # noqa: E402
-from physics.simulation import Simulation  # noqa: E402
+from motionnet.physics.control import Controller, ControlTargets  # noqa: E402
+from motionnet.physics.simulation import Simulation  # noqa: E402
 
 DIRECTIONS = {
     "forward": (1.0, 0.0, 0.0),

@@ -36,13 +36,12 @@ sys.path.insert(0, str(ROOT / "tools"))
 import bpy  # noqa: E402
 import build_extension  # noqa: E402
 from extension_sandbox import blender_like_site, user_environment  # noqa: E402
-
-import motionnet_addon  # noqa: E402
-from motionnet_addon.convert import graph_to_tree  # noqa: E402
-from motionnet_addon.ops_character import add_humanoid  # noqa: E402
-from motionnet_addon.runner import SimulationRunner  # noqa: E402
-from motionnet_addon.takes import TakeBaker  # noqa: E402
-from node_tree.json_format import load  # noqa: E402
+from motionnet import motionnet_addon  # noqa: E402
+from motionnet.motionnet_addon.character.operators import add_humanoid  # noqa: E402
+from motionnet.motionnet_addon.nodes.convert import graph_to_tree  # noqa: E402
+from motionnet.motionnet_addon.simulation.runner import SimulationRunner  # noqa: E402
+from motionnet.motionnet_addon.takes.bake import TakeBaker  # noqa: E402
+from motionnet.node_tree.json_format import load  # noqa: E402
 
 STANDING = ROOT / "controllers" / "standing.json"
 WRITEBACK_TICKS = 300
@@ -67,7 +66,7 @@ FIRST_SIMULATE = textwrap.dedent("""
         began = time.perf_counter()
         addon_utils.enable(NAME, default_set=True)
         result["enable_s"] = time.perf_counter() - began
-    from bl_ext.user_default.motionnet.motionnet_addon import warmup
+    from bl_ext.user_default.motionnet.motionnet_addon.simulation import warmup
 
     bpy.ops.motionnet.add_humanoid()
     if not sys.argv[2]:

@@ -10,12 +10,12 @@ the project's own entry points:
               then json_format.save over an existing file (sometimes under a failing write)
   spec        physics.search.load_spec, then a short rollout of the accepted spec
   archive     physics.search.Archive.read and run_search(resume=True) (a replay, in-process)
-  bvh         motionnet_addon.mocap.import_bvh (Blender's own importer), then retarget
+  bvh         motionnet_addon.mocap.retarget.import_bvh (Blender's own importer), then retarget
   mjcf        physics.mjcf_import.import_mjcf, then a Simulation of the character for 0.1 s
   dataset     handnet.dataset.Dataset.load / labels / targets, Dataset.save over a file
   network     handnet.mlp.TwoLayerPerceptron.load / predict, .save over a file
   jointmap    robot.joint_map.JointMap.load / to_ticks / to_angles, .save over a file
-  cli         `python -m motionnet_addon ...` as subprocesses, and cli.main(argv) in-process
+  cli         `python -m motionnet ...` as subprocesses, and cli.main(argv) in-process
 
 Every input is classified: accepted, typed error (an instance of the project's error bases),
 untyped error (anything else), typed error without location (the message names no JSON path,
@@ -86,11 +86,11 @@ DEFAULT_TIME_LIMIT = 20.0
 
 # -- the project's typed errors ---------------------------------------------------------------
 def typed_bases() -> tuple[type, ...]:
-    from handnet.errors import HandNetError
-    from motionnet_addon.errors import MotionNetError
-    from node_tree.errors import NodeTreeError
-    from physics.errors import PhysicsError
-    from robot.errors import RobotError
+    from motionnet.handnet.errors import HandNetError
+    from motionnet.motionnet_addon.errors import MotionNetError
+    from motionnet.node_tree.errors import NodeTreeError
+    from motionnet.physics.errors import PhysicsError
+    from motionnet.robot.errors import RobotError
 
     return (NodeTreeError, PhysicsError, RobotError, HandNetError, MotionNetError)
 
@@ -280,8 +280,8 @@ class Location:
     _line = re.compile(r"(line|:)\s*\d+", re.IGNORECASE)
 
     def __init__(self) -> None:
-        from node_tree.channels import CONTROL_CHANNELS, FEEDBACK_CHANNELS
-        from physics.humanoid import default_humanoid
+        from motionnet.node_tree.channels import CONTROL_CHANNELS, FEEDBACK_CHANNELS
+        from motionnet.physics.humanoid import default_humanoid
 
         character = default_humanoid()
         self.channels = set(CONTROL_CHANNELS) | set(FEEDBACK_CHANNELS)
@@ -558,7 +558,7 @@ class ControllerKind(Kind):
 
     def __init__(self, fuzzer) -> None:
         super().__init__(fuzzer)
-        from node_tree import json_format
+        from motionnet.node_tree import json_format
 
         self.json_format = json_format
         self.bases = {}
@@ -579,9 +579,9 @@ class ControllerKind(Kind):
             data, f"{stem}.json"
 
     def run(self, case, ctx):
-        from node_tree.network import compile_graph
-        from physics.network_control import NetworkController
-        from physics.simulation import Simulation
+        from motionnet.node_tree.network import compile_graph
+        from motionnet.physics.network_control import NetworkController
+        from motionnet.physics.simulation import Simulation
 
         (data, _), stem, limit = case
         path = ctx.folder / f"{stem}.json"
@@ -645,8 +645,8 @@ class SpecKind(Kind):
         return f"spec path: {detail}", None, ""
 
     def run(self, case, ctx):
-        from physics.search import load_spec
-        from physics.search.rollout import RolloutTask, run_rollout
+        from motionnet.physics.search import load_spec
+        from motionnet.physics.search.rollout import RolloutTask, run_rollout
 
         what, detail = case
         for stem in ("search_demo", "jump"):
@@ -698,7 +698,7 @@ class ArchiveKind(Kind):
 
     def __init__(self, fuzzer) -> None:
         super().__init__(fuzzer)
-        from physics.search import load_spec, run_search
+        from motionnet.physics.search import load_spec, run_search
 
         source = json.loads((CONTROLLERS / "search_demo_spec.json").read_text())
         source["search"].update(budget=10, rollout_seconds=0.3, batch=2, k=2,
@@ -763,7 +763,7 @@ class ArchiveKind(Kind):
         return f"archive.jsonl ({case[1]}): {note}", data, "archive.jsonl"
 
     def run(self, case, ctx):
-        from physics.search import Archive, run_search
+        from motionnet.physics.search import Archive, run_search
 
         data, _ = self.mutate(case)
         path = ctx.folder / "archive.jsonl"
@@ -809,10 +809,9 @@ class BvhKind(Kind):
     def __init__(self, fuzzer) -> None:
         super().__init__(fuzzer)
         import bpy
-
-        import motionnet_addon
-        from motionnet_addon import mocap
-        from physics.humanoid import default_humanoid
+        from motionnet import motionnet_addon
+        from motionnet.motionnet_addon.mocap import retarget as mocap
+        from motionnet.physics.humanoid import default_humanoid
 
         # registered already when run inside tests/blender's session (its conftest registers)
         registered = hasattr(bpy.types, "MOTIONNET_OT_simulate")
@@ -1009,8 +1008,8 @@ class MjcfKind(Kind):
         return f"dm_control humanoid.xml: {note}", data, "humanoid.xml"
 
     def run(self, case, ctx):
-        from physics.mjcf_import import import_mjcf
-        from physics.simulation import Simulation
+        from motionnet.physics.mjcf_import import import_mjcf
+        from motionnet.physics.simulation import Simulation
 
         data, _ = self.mutate(case)
         (ctx.folder / "common").symlink_to(self.common)
@@ -1176,7 +1175,7 @@ class DatasetKind(NpzKind):
 
     def __init__(self, fuzzer) -> None:
         super().__init__(fuzzer)
-        from handnet.dataset import Dataset
+        from motionnet.handnet.dataset import Dataset
 
         self.Dataset = Dataset
         rng = np.random.default_rng(0)
@@ -1211,7 +1210,7 @@ class NetworkKind(NpzKind):
 
     def __init__(self, fuzzer) -> None:
         super().__init__(fuzzer)
-        from handnet.mlp import TwoLayerPerceptron
+        from motionnet.handnet.mlp import TwoLayerPerceptron
 
         self.Net = TwoLayerPerceptron
         self.base_net = TwoLayerPerceptron.create(16, 5, 3, seed=1, meta={"classes": 3})
@@ -1241,8 +1240,8 @@ class JointMapKind(Kind):
 
     def __init__(self, fuzzer) -> None:
         super().__init__(fuzzer)
-        from robot.emulator import default_joint_map
-        from robot.joint_map import JointMap
+        from motionnet.robot.emulator import default_joint_map
+        from motionnet.robot.joint_map import JointMap
 
         self.JointMap = JointMap
         self.base_map = default_joint_map(6)
@@ -1293,7 +1292,7 @@ class JointMapKind(Kind):
         ctx.run_and_save(main, save)
 
     def located(self, error, case, ctx):
-        from robot.errors import JointMapError
+        from motionnet.robot.errors import JointMapError
 
         message = str(error)
         if isinstance(error, JointMapError):
@@ -1307,7 +1306,7 @@ BAD_NUMBERS = ["-1", "0", "1e-9", "nan", "inf", "-inf", "abc", "", "1e300", "1" 
 
 
 class CliKind(Kind):
-    """`python -m motionnet_addon ...` as a subprocess: exit 2 (usage) or 1 (failed run) with
+    """`python -m motionnet ...` as a subprocess: exit 2 (usage) or 1 (failed run) with
     exactly one `error:` line on stderr and no traceback."""
 
     name = "cli"
@@ -1315,7 +1314,7 @@ class CliKind(Kind):
 
     def __init__(self, fuzzer) -> None:
         super().__init__(fuzzer)
-        from physics.search import ParameterisedController
+        from motionnet.physics.search import ParameterisedController
 
         files = self.work / "files"
         files.mkdir()
@@ -1439,7 +1438,7 @@ class CliKind(Kind):
         return [a for a in argv if a != ""] if case[0] == "" else argv
 
     def describe(self, case):
-        return "python -m motionnet_addon " + " ".join(
+        return "python -m motionnet " + " ".join(
             repr(a) if (not a or " " in a) else a for a in self.argv(case, None)), None, ""
 
     def run(self, case, ctx):
@@ -1448,7 +1447,7 @@ class CliKind(Kind):
         ctx.stage = "subprocess"
         env = dict(os.environ, PYTHONPATH=str(ROOT))
         try:
-            process = subprocess.run([PYTHON, "-m", "motionnet_addon", *argv], cwd=ctx.folder,
+            process = subprocess.run([PYTHON, "-m", "motionnet", *argv], cwd=ctx.folder,
                                      env=env, capture_output=True, timeout=self.fuzzer.limit(
                                          self.name) - 1, stdin=subprocess.DEVNULL)
         except subprocess.TimeoutExpired:
@@ -1499,7 +1498,7 @@ class CliInProcessKind(CliKind):
         return super().strategy().filter(cheap)
 
     def run(self, case, ctx):
-        from motionnet_addon import cli
+        from motionnet.motionnet_addon.cli import main as cli
 
         argv = self.argv(case, ctx)
         ctx.argv = argv

@@ -29,17 +29,17 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from handnet.delta_rule import per_pattern_learner  # noqa: E402
-from handnet.features import Features  # noqa: E402
-from handnet.gesture import GestureModel  # noqa: E402
-from handnet.labels import decode_progress  # noqa: E402
-from handnet.live import LivePredictor  # noqa: E402
-from handnet.mlp import TwoLayerPerceptron  # noqa: E402
-from handnet.plots import convergence_plot, weight_evolution  # noqa: E402
-from handnet.preprocess import CaptureVolume, volume_at_click  # noqa: E402
-from handnet.sources import PngFolderSource  # noqa: E402
-from handnet.synthetic_dataset import SyntheticSettings, synthetic_dataset  # noqa: E402
-from handnet.training import TrainingConfig, train  # noqa: E402
+from motionnet.handnet.delta_rule import per_pattern_learner  # noqa: E402
+from motionnet.handnet.features import Features  # noqa: E402
+from motionnet.handnet.gesture import GestureModel  # noqa: E402
+from motionnet.handnet.labels import decode_progress  # noqa: E402
+from motionnet.handnet.live import LivePredictor  # noqa: E402
+from motionnet.handnet.mlp import TwoLayerPerceptron  # noqa: E402
+from motionnet.handnet.plots import convergence_plot, weight_evolution  # noqa: E402
+from motionnet.handnet.preprocess import CaptureVolume, volume_at_click  # noqa: E402
+from motionnet.handnet.sources import PngFolderSource  # noqa: E402
+from motionnet.handnet.synthetic_dataset import SyntheticSettings, synthetic_dataset  # noqa: E402
+from motionnet.handnet.training import TrainingConfig, train  # noqa: E402
 
 SHARED = ROOT.parent / "shared" / "realdata"
 HAND_MODEL = SHARED / "mujoco" / "shadow_hand"

@@ -20,11 +20,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from controllers.jump_network import JUMP_JSON  # noqa: E402
-from controllers.jump_trials import run_jump  # noqa: E402
-from controllers.reach_network import REACH_JSON  # noqa: E402
-from controllers.reach_trials import run_reach  # noqa: E402
-from node_tree.json_format import load  # noqa: E402
+from motionnet.controllers.jump_network import JUMP_JSON  # noqa: E402
+from motionnet.controllers.jump_trials import run_jump  # noqa: E402
+from motionnet.controllers.reach_network import REACH_JSON  # noqa: E402
+from motionnet.controllers.reach_trials import run_reach  # noqa: E402
+from motionnet.node_tree.json_format import load  # noqa: E402
 
 WATCH_AFTER_LANDING = 8.0
 

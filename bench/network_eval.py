@@ -18,13 +18,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from node_tree.graph import Graph  # noqa: E402
-from node_tree.network import ChannelKey, compile_graph  # noqa: E402
-from node_tree.spline import Keyframe, Spline, with_recalculated_handles  # noqa: E402
-from node_tree.values import Step  # noqa: E402
-from physics.control import Controller, ControlTargets  # noqa: E402
-from physics.network_control import NetworkController  # noqa: E402
-from physics.simulation import Simulation  # noqa: E402
+from motionnet.node_tree.graph import Graph  # noqa: E402
+from motionnet.node_tree.network import ChannelKey, compile_graph  # noqa: E402
+from motionnet.node_tree.spline import Keyframe, Spline, with_recalculated_handles  # noqa: E402
+from motionnet.node_tree.values import Step  # noqa: E402
+from motionnet.physics.control import Controller, ControlTargets  # noqa: E402
+from motionnet.physics.network_control import NetworkController  # noqa: E402
+from motionnet.physics.simulation import Simulation  # noqa: E402
 
 JOINTS = ("left_thigh", "right_thigh", "left_shin", "right_shin", "left_upper_arm",
           "right_upper_arm", "left_forearm", "right_forearm")

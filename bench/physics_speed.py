@@ -20,8 +20,8 @@ import mujoco
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from physics.control import Controller, ControlTargets, EffectorTarget  # noqa: E402
-from physics.simulation import Simulation  # noqa: E402
+from motionnet.physics.control import Controller, ControlTargets, EffectorTarget  # noqa: E402
+from motionnet.physics.simulation import Simulation  # noqa: E402
 
 BLOCK = 240  # steps per timed block (0.2 s of simulated time, 12 animation ticks)
 BLOCKS = 25

@@ -31,10 +31,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from robot.client import RobotClient  # noqa: E402
-from robot.emulator import EmulatorProcess, default_joint_map  # noqa: E402
-from robot.errors import RobotError  # noqa: E402
-from robot.relay import RelayServer  # noqa: E402
+from motionnet.robot.client import RobotClient  # noqa: E402
+from motionnet.robot.emulator import EmulatorProcess, default_joint_map  # noqa: E402
+from motionnet.robot.errors import RobotError  # noqa: E402
+from motionnet.robot.relay import RelayServer  # noqa: E402
 
 RATE_HZ = 60.0
 OUTAGES = (0.05, 0.5, 1.5, 3.0)

@@ -28,10 +28,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from robot.client import RobotClient  # noqa: E402
-from robot.emulator import EmulatorProcess, default_joint_map  # noqa: E402
-from robot.framing import HEADER_SIZE, SYNC  # noqa: E402
-from robot.messages import POSTURE  # noqa: E402
+from motionnet.robot.client import RobotClient  # noqa: E402
+from motionnet.robot.emulator import EmulatorProcess, default_joint_map  # noqa: E402
+from motionnet.robot.framing import HEADER_SIZE, SYNC  # noqa: E402
+from motionnet.robot.messages import POSTURE  # noqa: E402
 
 RATE_HZ = 60.0
 SECONDS = 10.0

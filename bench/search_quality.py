@@ -22,9 +22,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from physics.search import load_spec, run_search  # noqa: E402
-from physics.search.executors import dask_available, local_executor  # noqa: E402
-from physics.search.rollout import RolloutTask, run_rollout  # noqa: E402
+from motionnet.physics.search import load_spec, run_search  # noqa: E402
+from motionnet.physics.search.executors import dask_available, local_executor  # noqa: E402
+from motionnet.physics.search.rollout import RolloutTask, run_rollout  # noqa: E402
 
 HELD_OUT = 50
 SPEED_ROLLOUTS = 16

@@ -29,17 +29,17 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from controllers.walk_network import WALK_JSON, set_desired_velocity  # noqa: E402
-from controllers.walk_trials import (  # noqa: E402
+from motionnet.controllers.walk_network import WALK_JSON, set_desired_velocity  # noqa: E402
+from motionnet.controllers.walk_trials import (  # noqa: E402
     largest,
     run_walk,
     survives_push,
     walk_simulation,
 )
-from node_tree.graph import Graph  # noqa: E402
-from node_tree.json_format import load  # noqa: E402
-from physics.humanoid import default_humanoid  # noqa: E402
-from physics.simulation import Simulation  # noqa: E402
+from motionnet.node_tree.graph import Graph  # noqa: E402
+from motionnet.node_tree.json_format import load  # noqa: E402
+from motionnet.physics.humanoid import default_humanoid  # noqa: E402
+from motionnet.physics.simulation import Simulation  # noqa: E402
 
 WALK_SECONDS = 30.0
 PUSH_TIME = 10.0

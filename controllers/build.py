@@ -1,8 +1,8 @@
 """Build the controllers MotionNet ships, as node_tree graphs, and write them as JSON.
 
-Run from the repository root: `python -m controllers.build` (rewrites the files of
+Run from the repository root: `python -m motionnet.controllers.build` (rewrites the files of
 CONTROLLERS: standing.json and search_demo.json; the walk, jump and reach have their own
-builders, `python -m controllers.walk_network` and so on).
+builders, `python -m motionnet.controllers.walk_network` and so on).
 tests/blender/test_cli.py::test_shipped_controllers_are_what_the_builder_makes checks the files
 are what this builds.
 """
@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from node_tree.graph import Graph
-from node_tree.json_format import save
-from node_tree.spline import CyclesModifier, Keyframe, Spline, recalculate_handles
+from ..node_tree.graph import Graph
+from ..node_tree.json_format import save
+from ..node_tree.spline import CyclesModifier, Keyframe, Spline, recalculate_handles
 
 FOLDER = Path(__file__).resolve().parent
 

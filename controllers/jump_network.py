@@ -1,6 +1,6 @@
 """The standing forward jump as a motion network, built in code; writes `jump.json`.
 
-Run `python -m controllers.jump_network` from the repository root to rewrite
+Run `python -m motionnet.controllers.jump_network` from the repository root to rewrite
 `controllers/jump.json`. The jump of thesis 4.1/4.2 with no external force on the body: only
 the joints push. Phases, on the network's clock (seconds):
 
@@ -25,9 +25,8 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from node_tree.graph import Graph
-from node_tree.json_format import save
-
+from ..node_tree.graph import Graph
+from ..node_tree.json_format import save
 from .network_builder import Knots, NetworkBuilder, joint
 
 JUMP_JSON = Path(__file__).resolve().parent / "jump.json"
@@ -274,7 +273,7 @@ HELD = 0.002
 def search_spec(graph: Graph) -> dict:
     """The sampling-search spec of the jump (thesis 4.2): jump distance as the objective,
     the cost network's total torque, multiplied when the run ends unbalanced, at most 10."""
-    from node_tree.network import compile_graph
+    from ..node_tree.network import compile_graph
 
     parameters = []
     for parameter, value in zip(graph.exposed, compile_graph(graph).parameter_vector(),

@@ -10,11 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from node_tree.graph import Graph
-from physics.character import Character
-from physics.simulation import Simulation
-from physics.support import point_in_polygon
-
+from ..node_tree.graph import Graph
+from ..physics.character import Character
+from ..physics.simulation import Simulation
+from ..physics.support import point_in_polygon
 from .walk_trials import walk_simulation
 
 BALANCED_AFTER = 2.0  # s after landing: the COM must be over the support polygon then

@@ -3,8 +3,8 @@ control outputs, each one node with its links, so a controller reads like its fi
 
 from __future__ import annotations
 
-from node_tree.graph import Graph
-from node_tree.spline import Keyframe, Spline, with_recalculated_handles
+from ..node_tree.graph import Graph
+from ..node_tree.spline import Keyframe, Spline, with_recalculated_handles
 
 Knots = tuple[tuple[float, float], ...]
 

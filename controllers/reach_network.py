@@ -1,6 +1,6 @@
 """Balance and reach (thesis figure 3.7) as a motion network, built in code; writes `reach.json`.
 
-Run `python -m controllers.reach_network` from the repository root to rewrite
+Run `python -m motionnet.controllers.reach_network` from the repository root to rewrite
 `controllers/reach.json`. The character shifts its COM over the left foot (the COM balance
 controller with the stance state on the left and a rising stance-swing ratio), lifts the right
 leg, holds the left arm horizontal in the character frame and reaches with the right hand for
@@ -16,10 +16,9 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from node_tree.graph import Graph
-from node_tree.json_format import save
-from node_tree.spline import Keyframe, Spline
-
+from ..node_tree.graph import Graph
+from ..node_tree.json_format import save
+from ..node_tree.spline import Keyframe, Spline
 from .network_builder import Knots, NetworkBuilder, joint
 
 REACH_JSON = Path(__file__).resolve().parent / "reach.json"

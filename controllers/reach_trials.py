@@ -12,10 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from node_tree.graph import Graph
-from physics.frames import heading_matrix
-from physics.simulation import Simulation
-
+from ..node_tree.graph import Graph
+from ..physics.frames import heading_matrix
+from ..physics.simulation import Simulation
 from .reach_network import ReachParameters
 from .walk_trials import walk_simulation
 

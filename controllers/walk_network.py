@@ -1,6 +1,6 @@
 """The walk of thesis section 4.4 as a motion network, built in code; writes `walk.json`.
 
-Run `python -m controllers.walk_network` from the repository root to rewrite
+Run `python -m motionnet.controllers.walk_network` from the repository root to rewrite
 `controllers/walk.json`. Everything that makes the humanoid walk is in the network (the physics
 package has only the generic controllers):
 
@@ -43,12 +43,11 @@ import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
-from node_tree.graph import Graph
-from node_tree.json_format import save
-from node_tree.network import graph_with_parameters
-from node_tree.parameters import read_parameter
-from node_tree.spline import Keyframe, Spline, with_recalculated_handles
-
+from ..node_tree.graph import Graph
+from ..node_tree.json_format import save
+from ..node_tree.network import graph_with_parameters
+from ..node_tree.parameters import read_parameter
+from ..node_tree.spline import Keyframe, Spline, with_recalculated_handles
 from .network_builder import Knots, NetworkBuilder, joint, spline
 
 WALK_JSON = Path(__file__).resolve().parent / "walk.json"

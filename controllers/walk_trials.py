@@ -13,13 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from node_tree.graph import Graph
-from node_tree.network import compile_graph
-from physics.character import Character
-from physics.humanoid import default_humanoid
-from physics.mjcf_build import WorldOptions
-from physics.network_control import NetworkController
-from physics.simulation import FALL_HEIGHT_FRACTION, SimState, Simulation
+from ..node_tree.graph import Graph
+from ..node_tree.network import compile_graph
+from ..physics.character import Character
+from ..physics.humanoid import default_humanoid
+from ..physics.mjcf_build import WorldOptions
+from ..physics.network_control import NetworkController
+from ..physics.simulation import FALL_HEIGHT_FRACTION, SimState, Simulation
 
 PUSH_BODY = "torso"
 PUSH_SECONDS = 0.2

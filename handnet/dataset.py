@@ -17,10 +17,9 @@ from typing import Any
 import cv2
 import numpy as np
 
-from node_tree.atomic_file import atomic_writer
-from node_tree.checked import is_whole
-from node_tree.text import excerpt
-
+from ..node_tree.atomic_file import atomic_writer
+from ..node_tree.checked import is_whole
+from ..node_tree.text import excerpt
 from .camera import DepthFrame
 from .errors import DatasetFormatError, SegmentationError
 from .labels import class_centers, gaussian_targets, one_hot, progress_to_class

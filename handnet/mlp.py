@@ -12,9 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from node_tree.atomic_file import atomic_writer
-from node_tree.text import excerpt
-
+from ..node_tree.atomic_file import atomic_writer
+from ..node_tree.text import excerpt
 from .dataset import header_integer, read_headed_npz
 from .errors import ModelFormatError, ModelShapeError
 from .perlin import perlin_weights

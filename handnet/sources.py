@@ -28,8 +28,7 @@ from typing import Any, cast
 import cv2
 import numpy as np
 
-from node_tree.atomic_file import atomic_write_text
-
+from ..node_tree.atomic_file import atomic_write_text
 from .camera import DepthFrame, Intrinsics
 from .errors import CameraUnavailableError, DepthFormatError, DepthSourceError
 

@@ -1,65 +1,50 @@
 """The Blender layer of MotionNet: the only package that imports bpy.
 
-It converts and displays; physics and graph evaluation happen in the pure packages. Enabling the
-add-on only defines classes and starts the background warm-up (warmup.py), a process that
-compiles the physics step into its cache; the operators import what they need inside.
+It converts and displays; physics and graph evaluation happen in the pure packages. One
+sub-package per feature, each with its properties, operators and panels (README.md); the classes
+registered here are collected from them. Enabling the add-on only defines classes and starts the
+background warm-up (simulation/warmup.py), a process that compiles the physics step into its
+cache; MuJoCo, numba and OpenCV load on first use.
 """
 
 from __future__ import annotations
 
-from . import _deps
+import atexit
+import importlib
+import sys
 
-_deps.install()  # before any module below imports node_tree or physics
+import bpy
 
-from . import (  # noqa: E402
-    handnet_panel,
-    joint_gains,
-    list_ops,
-    menus,
-    node_props,
-    nodes,
-    ops_character,
-    ops_handnet,
-    ops_io,
-    ops_mocap,
-    ops_nodes,
-    ops_robot,
-    ops_search,
-    ops_simulation,
-    ops_templates,
-    panels,
-    robot_panel,
-    search_panel,
-    settings,
-    sockets,
-    warmup,
-)
+from . import preferences
+from .character import joint_gains
+from .nodes import identity
+from .nodes.tree import tree_changed
+from .simulation import warmup
 
 # Registered in this order, unregistered in reverse: property groups before the types that
-# point to them, the tree before its nodes, operators before the panels that draw them.
-MODULES = (sockets, node_props, nodes, menus, settings, list_ops, ops_nodes, ops_character,
-           ops_simulation, ops_io, ops_mocap, ops_robot, robot_panel, ops_handnet, handnet_panel,
-           ops_search,
-           ops_templates, joint_gains, panels,
-           search_panel)
+# point to them, the tree before its nodes, operators before the panels that draw them; the
+# sidebar shows the panels in this order. Each feature lists its own modules (MODULES).
+FEATURES = ("ui", "nodes", "character", "simulation", "takes", "io", "mocap", "robot", "handnet",
+            "search")
+MODULES = (preferences, *(importlib.import_module(f"{__name__}.{feature}.{module}")
+                          for feature in FEATURES
+                          for module in importlib.import_module(f"{__name__}.{feature}").MODULES))
 classes: tuple = tuple(cls for module in MODULES for cls in module.classes)
 
 
 def register() -> None:
-    import bpy
-
     # Blender calls the tree's update while its classes are (re)registered, on 4.5 with a tree
     # whose Python class is not yet found (a crash when the callback touches it): no updates
     # until every class is in place, then one pass over the trees.
-    with nodes.updates_suspended():
+    with identity.updates_suspended():
         for cls in classes:
             bpy.utils.register_class(cls)
     try:
-        trees = nodes.motionnet_trees()
+        trees = identity.motionnet_trees()
     except AttributeError:  # bpy.data is restricted while Blender starts: no trees yet
         trees = []
     for tree in trees:
-        nodes.tree_changed(tree)
+        tree_changed(tree)
     for module in MODULES:
         hook = getattr(module, "register", None)
         if hook is not None:
@@ -69,14 +54,12 @@ def register() -> None:
 
 
 def unregister() -> None:
-    import bpy
-
     warmup.stop()
     for module in reversed(MODULES):
         hook = getattr(module, "unregister", None)
         if hook is not None:
             hook()
-    with nodes.updates_suspended():
+    with identity.updates_suspended():
         for cls in reversed(classes):
             bpy.utils.unregister_class(cls)
     _exit_hook["registered"] = False
@@ -97,8 +80,6 @@ def _unregister_at_exit_on_bpy_4(bpy) -> None:
     _exit_hook["registered"] = True
     if bpy.app.version >= (5, 0, 0) or bpy.app.binary_path or _exit_hook["installed"]:
         return
-    import atexit
-    import sys
 
     def release_at_exit() -> None:
         joint_gains.cancel_pending_syncs()
@@ -110,7 +91,7 @@ def _unregister_at_exit_on_bpy_4(bpy) -> None:
             elif _exit_hook["registered"]:
                 unregister()
             # unregistered, the trees are NodeTreeUndefined
-            ours = (nodes.TREE_IDNAME, "NodeTreeUndefined")
+            ours = (identity.TREE_IDNAME, "NodeTreeUndefined")
             bpy.data.batch_remove([tree for tree in bpy.data.node_groups
                                    if tree.bl_idname in ours])
         finally:

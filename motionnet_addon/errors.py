@@ -21,6 +21,13 @@ class ConversionError(MotionNetError):
         super().__init__(message)
 
 
+class OpenCVMissingError(MotionNetError, OSError):
+    """cv2 does not import (a Blender for which the extension bundles no OpenCV wheel, or the
+    add-on run from source without it): says what needs it and how to install it. An OSError
+    too (a library the system lacks): the operators and the CLI report a plot that cannot be
+    written."""
+
+
 class CharacterError(MotionNetError):
     """An object that is not a MotionNet character, or whose bones do not match its bodies."""
 

@@ -24,6 +24,7 @@ from .errors import (
     UnknownChannelError,
 )
 from .kinds import GROUP_KINDS, KINDS, NodeKind, control_target_kind
+from .parameters import read_parameter
 from .text import EXCERPT_LIMIT, excerpt
 
 
@@ -489,8 +490,6 @@ def _validate_properties(node: Node) -> None:
 
 
 def _validate_exposed(graph: Graph, nodes: dict[str, Node]) -> None:
-    from .parameters import read_parameter
-
     for parameter in graph.exposed:
         if parameter.node not in nodes:
             raise GraphError(f"exposed parameter {parameter.node}:{parameter.path}: no such "

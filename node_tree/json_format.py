@@ -131,7 +131,7 @@ __all__ = [
 
 def _main(argv: list[str] | None = None) -> int:
     """`--write-schema` or `--check-schema` (exit 1 when the shipped file is stale)."""
-    parser = argparse.ArgumentParser(prog="python -m node_tree.json_format",
+    parser = argparse.ArgumentParser(prog="python -m motionnet.node_tree.json_format",
                                      description="The controller JSON schema.")
     group = parser.add_mutually_exclusive_group(required=True)
     group.add_argument("--write-schema", action="store_true",
@@ -144,7 +144,8 @@ def _main(argv: list[str] | None = None) -> int:
         return 0
     current = SCHEMA_PATH.read_text(encoding="utf-8") if SCHEMA_PATH.exists() else ""
     if current != schema_text():
-        print(f"{SCHEMA_PATH} is stale: run python -m node_tree.json_format --write-schema")
+        print(f"{SCHEMA_PATH} is stale: run "
+              "python -m motionnet.node_tree.json_format --write-schema")
         return 1
     return 0
 

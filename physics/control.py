@@ -26,8 +26,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from node_tree.text import excerpt
-
+from ..node_tree.text import excerpt
 from . import step_kernel
 from .errors import ControlError
 from .frames import heading_yaw

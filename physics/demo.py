@@ -1,7 +1,7 @@
 """A standing-balance check without Blender: the default humanoid takes pushes; prints what
 happened.
 
-Run as `python -m physics.demo`. `make demo` is the Blender one (`python -m motionnet_addon
+Run as `python -m motionnet.physics.demo`. `make demo` is the Blender one (`python -m motionnet
 demo`: the walk, baked and rendered); this one needs only MuJoCo, to see the physics alone.
 """
 

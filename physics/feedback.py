@@ -31,8 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from node_tree.text import excerpt
-
+from ..node_tree.text import excerpt
 from .control import STANCES, Controller
 from .errors import ControlError
 from .frames import heading_angle, heading_matrix

@@ -26,11 +26,10 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from node_tree.channels import CONTROL_CHANNELS, FEEDBACK_CHANNELS, ChannelSpec
-from node_tree.network import ChannelKey, Network
-from node_tree.text import excerpt
-from node_tree.values import Step
-
+from ..node_tree.channels import CONTROL_CHANNELS, FEEDBACK_CHANNELS, ChannelSpec
+from ..node_tree.network import ChannelKey, Network
+from ..node_tree.text import excerpt
+from ..node_tree.values import Step
 from .character import Vec3
 from .control import BalanceGains, Controller, ControlTargets
 from .errors import ControlError

@@ -26,8 +26,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from node_tree.text import excerpt
-
+from ..node_tree.text import excerpt
 from .errors import ControlError
 
 Floats4 = tuple[float, float, float, float]

@@ -14,10 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from node_tree.atomic_file import atomic_write_text
-from node_tree.checked import is_number, is_whole
-from node_tree.text import excerpt
-
+from ..node_tree.atomic_file import atomic_write_text
+from ..node_tree.checked import is_number, is_whole
+from ..node_tree.text import excerpt
 from .errors import JointMapError
 
 FORMAT = "motionnet.joint_map"

@@ -18,8 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
-
-from node_tree.atomic_file import atomic_write_bytes, atomic_write_text, atomic_writer
+from motionnet.node_tree.atomic_file import atomic_write_bytes, atomic_write_text, atomic_writer
 
 ROOT = Path(__file__).resolve().parent.parent
 POSIX_LIMITS = pytest.mark.skipif(os.name != "posix", reason="RLIMIT_FSIZE is POSIX")
@@ -45,7 +44,7 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path: Path) -> 
 
 WRITER = textwrap.dedent("""
     import sys
-    from node_tree.atomic_file import atomic_write_bytes
+    from motionnet.node_tree.atomic_file import atomic_write_bytes
     target, size = sys.argv[1], int(sys.argv[2])
     versions = [bytes([65 + i]) * size for i in range(2)]
     print("writing", flush=True)
@@ -82,7 +81,7 @@ def test_a_writer_killed_mid_way_never_tears_the_target(tmp_path: Path) -> None:
 # -- every save that overwrites in place, under a real failed write -------------------------
 SAVES = {
     "joint_map": """
-        from robot.joint_map import JointMap, JointSpec
+        from motionnet.robot.joint_map import JointMap, JointSpec
         def save(path):
             JointMap([JointSpec(f"joint{i}", i, f"bone{i}") for i in range(250)]).save(path)
         def small(path):
@@ -90,7 +89,7 @@ SAVES = {
     """,
     "dataset": """
         import numpy as np
-        from handnet.dataset import Dataset
+        from motionnet.handnet.dataset import Dataset
         def save(path):
             rng = np.random.default_rng(0)
             Dataset(rng.random((40, 32, 32)), rng.random(40), 5).save(path)
@@ -98,7 +97,7 @@ SAVES = {
             Dataset(np.zeros((1, 4, 4)), np.zeros(1), 5).save(path)
     """,
     "mlp": """
-        from handnet.mlp import TwoLayerPerceptron
+        from motionnet.handnet.mlp import TwoLayerPerceptron
         def save(path):
             TwoLayerPerceptron.create(1024, 60, 5, seed=1).save(path)
         def small(path):
@@ -108,8 +107,8 @@ SAVES = {
         import json
         from pathlib import Path
         import numpy as np
-        from handnet.camera import DepthFrame, Intrinsics
-        from handnet.sources import Recorder
+        from motionnet.handnet.camera import DepthFrame, Intrinsics
+        from motionnet.handnet.sources import Recorder
         SMALL = Intrinsics(10, 10, 4.5, 4.5, 10, 10)
         def save(path):
             recorder = Recorder(Path(path).parent, 1e-3, SMALL)
@@ -120,7 +119,7 @@ SAVES = {
             recorder.add(DepthFrame(np.full((10, 10), 0.5), SMALL), 0.75)
     """,
     "parameterised": """
-        from physics.search.rbf import ParameterisedController
+        from motionnet.physics.search.rbf import ParameterisedController
         def save(path):
             ParameterisedController(
                 controller={"name": "x"}, parameters=({"node": "a", "path": "value"},),
@@ -133,7 +132,7 @@ SAVES = {
                 examples=(((0.0,), (0.1,)),), k=1).save(path)
     """,
     "archive_header": """
-        from physics.search.archive import Archive
+        from motionnet.physics.search.archive import Archive
         def save(path):
             Archive(path, "f" * 100_000)
         def small(path):

@@ -7,16 +7,15 @@ from __future__ import annotations
 import math
 
 import pytest
-
-from node_tree.errors import EvaluationError
-from node_tree.graph import Graph
-from node_tree.network import compile_graph
-from node_tree.values import Step
-from physics.control import Controller, ControlTargets
-from physics.errors import ControlError
-from physics.network_control import NetworkController
-from physics.rotation import quat_from_axis_angle
-from physics.simulation import Simulation
+from motionnet.node_tree.errors import EvaluationError
+from motionnet.node_tree.graph import Graph
+from motionnet.node_tree.network import compile_graph
+from motionnet.node_tree.values import Step
+from motionnet.physics.control import Controller, ControlTargets
+from motionnet.physics.errors import ControlError
+from motionnet.physics.network_control import NetworkController
+from motionnet.physics.rotation import quat_from_axis_angle
+from motionnet.physics.simulation import Simulation
 
 
 def _driven(channel: str, target: str | None = None, nan: bool = False) -> Graph:

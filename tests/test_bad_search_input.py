@@ -13,12 +13,11 @@ import time
 from pathlib import Path
 
 import pytest
-
-from node_tree.errors import FormatError
-from physics.search import ArchiveInUseError, run_search, spec_from_dict
-from physics.search.archive import Archive, RolloutRecord, lock_archive
-from physics.search.rollout import RolloutTask, run_rollout
-from physics.search.spec import load_spec
+from motionnet.node_tree.errors import FormatError
+from motionnet.physics.search import ArchiveInUseError, run_search, spec_from_dict
+from motionnet.physics.search.archive import Archive, RolloutRecord, lock_archive
+from motionnet.physics.search.rollout import RolloutTask, run_rollout
+from motionnet.physics.search.spec import load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 CONTROLLERS = ROOT / "controllers"
@@ -201,7 +200,7 @@ def test_a_second_search_on_a_locked_archive_is_refused_and_changes_nothing(tmp_
 def test_a_lock_held_by_a_killed_process_is_not_stale(tmp_path) -> None:
     path = tmp_path / "archive.jsonl"
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time\nfrom physics.search.archive import "
+        [sys.executable, "-c", "import sys, time\nfrom motionnet.physics.search.archive import "
          "lock_archive\nwith lock_archive(sys.argv[1]):\n    print('locked', flush=True)\n"
          "    time.sleep(60)\n", str(path)],
         cwd=ROOT, stdout=subprocess.PIPE, text=True, env=os.environ | {"PYTHONPATH": str(ROOT)})
@@ -317,20 +316,20 @@ def alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process table from /proc")
-@pytest.mark.parametrize("command", ["motionnet_addon", "physics.search"])
+@pytest.mark.parametrize("command", ["motionnet", "motionnet.physics.search"])
 def test_kill_9_of_a_cli_search_ends_its_workers_and_resource_tracker(tmp_path,
                                                                       command) -> None:
     data = demo_spec()
     data["search"].update(budget=400, rollout_seconds=3.0)
     spec = spec_file(tmp_path, data)
     arguments = ["--workers", "2"] + (["--archive", str(tmp_path / "out")]
-                                      if command == "motionnet_addon" else [])
+                                      if command == "motionnet" else [])
     search = subprocess.Popen([sys.executable, "-m", command, "search" if command ==
-                               "motionnet_addon" else str(spec)] +
-                              ([str(spec)] if command == "motionnet_addon" else []) + arguments,
+                               "motionnet" else str(spec)] +
+                              ([str(spec)] if command == "motionnet" else []) + arguments,
                               cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                               env=os.environ | {"PYTHONPATH": str(ROOT)})
-    archive = (tmp_path / "out" / "archive.jsonl" if command == "motionnet_addon"
+    archive = (tmp_path / "out" / "archive.jsonl" if command == "motionnet"
                else tmp_path / "spec.archive.jsonl")
     try:
         deadline = time.monotonic() + 90

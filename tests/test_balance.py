@@ -6,9 +6,8 @@ import math
 
 import numpy as np
 import pytest
-
-from physics.control import Controller, ControlTargets
-from physics.simulation import Simulation
+from motionnet.physics.control import Controller, ControlTargets
+from motionnet.physics.simulation import Simulation
 
 DIRECTIONS = {"forward": (1, 0, 0), "backward": (-1, 0, 0), "left": (0, 1, 0), "right": (0, -1, 0)}
 

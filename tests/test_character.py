@@ -7,11 +7,10 @@ import dataclasses
 import mujoco
 import numpy as np
 import pytest
-
-from physics.character import Body, Character, Joint
-from physics.errors import ModelError
-from physics.humanoid import WINTER_MASS_FRACTION, default_humanoid
-from physics.mjcf_build import WorldOptions, build_model
+from motionnet.physics.character import Body, Character, Joint
+from motionnet.physics.errors import ModelError
+from motionnet.physics.humanoid import WINTER_MASS_FRACTION, default_humanoid
+from motionnet.physics.mjcf_build import WorldOptions, build_model
 
 
 def test_default_humanoid_size_and_mass() -> None:
@@ -58,7 +57,7 @@ def test_scaled_character_scales_mass_with_volume() -> None:
 def test_scaled_gains_follow_the_size() -> None:
     """kp and torque limits with factor^4; kd with factor^KD_SCALE_EXPONENT (Character.scaled
     says why), starting from the default 2 sqrt(kp)."""
-    from physics.character import KD_SCALE_EXPONENT
+    from motionnet.physics.character import KD_SCALE_EXPONENT
 
     knee = default_humanoid().body("left_shin").joint
     small = default_humanoid().scaled(0.7).body("left_shin").joint

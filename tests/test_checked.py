@@ -5,8 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-
-from node_tree.checked import (
+from motionnet.node_tree.checked import (
     Reader,
     dotted,
     finite,

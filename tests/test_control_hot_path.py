@@ -13,10 +13,9 @@ import math
 import mujoco
 import numpy as np
 import pytest
-
-from physics.control import Controller, ControlTargets, EffectorTarget
-from physics.errors import ControlError
-from physics.simulation import Simulation
+from motionnet.physics.control import Controller, ControlTargets, EffectorTarget
+from motionnet.physics.errors import ControlError
+from motionnet.physics.simulation import Simulation
 
 
 def _bits(values) -> np.ndarray:
@@ -149,7 +148,7 @@ def test_cached_joint_targets_follow_every_change_of_the_targets() -> None:
 def test_support_com_target_in_floats_matches_the_array_code() -> None:
     """The double-stance COM target in Python floats and the single-stance one given the
     controller's heading matrix are the array code's, to the bit."""
-    from physics.frames import heading_matrix
+    from motionnet.physics.frames import heading_matrix
     sim = Simulation.default()
     sim.run(0.3)
     support = Controller(sim, ControlTargets()).support
@@ -181,7 +180,7 @@ def test_support_com_target_in_floats_matches_the_array_code() -> None:
 def test_child_in_heading_in_floats_is_the_quaternion_code() -> None:
     """The character-frame child orientation, written in Python floats, is the rest
     orientation times frames.quat_from_axis_angle of each axis, by frames.quat_multiply."""
-    from physics.rotation import quat_from_axis_angle, quat_multiply
+    from motionnet.physics.rotation import quat_from_axis_angle, quat_multiply
     sim = Simulation.default()
     controller = Controller(sim, ControlTargets())
     rng = np.random.default_rng(3)
@@ -215,7 +214,7 @@ def test_the_kernel_plan_follows_every_change_of_structure() -> None:
     """Stance, balance, gravity compensation, effectors and character-frame joints switched
     on a running controller: each step's torques are those of a controller built for the new
     targets on the same state (no integral term, which a new controller would restart)."""
-    from physics.control import BalanceGains
+    from motionnet.physics.control import BalanceGains
     sim = Simulation.default()
     gains = BalanceGains(ki=0.0)
     t = ControlTargets()

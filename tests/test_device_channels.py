@@ -6,12 +6,11 @@ from __future__ import annotations
 import math
 
 import pytest
-
-from node_tree.graph import Graph
-from node_tree.network import compile_graph
-from physics.errors import ControlError
-from physics.network_control import DEVICE_CHANNELS, DeviceChannelError, NetworkController
-from physics.simulation import Simulation
+from motionnet.node_tree.graph import Graph
+from motionnet.node_tree.network import compile_graph
+from motionnet.physics.errors import ControlError
+from motionnet.physics.network_control import DEVICE_CHANNELS, DeviceChannelError, NetworkController
+from motionnet.physics.simulation import Simulation
 
 KNEE_SCALE = 1.2  # knee bend (rad) at full hand progress
 

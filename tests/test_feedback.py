@@ -8,10 +8,9 @@ import pickle
 import mujoco
 import numpy as np
 import pytest
-
-from physics.control import Controller, ControlTargets
-from physics.errors import ControlError
-from physics.feedback import (
+from motionnet.physics.control import Controller, ControlTargets
+from motionnet.physics.errors import ControlError
+from motionnet.physics.feedback import (
     CHANNEL_KINDS,
     CHANNELS,
     Feedback,
@@ -19,8 +18,8 @@ from physics.feedback import (
     channel_value,
     read_feedback,
 )
-from physics.rotation import quat_from_axis_angle
-from physics.simulation import Simulation
+from motionnet.physics.rotation import quat_from_axis_angle
+from motionnet.physics.simulation import Simulation
 
 PUSH_N = 150.0
 PUSH_S = 0.1
@@ -186,7 +185,7 @@ def test_unknown_channels_and_components_are_errors_that_name_them(quiet) -> Non
 
 def test_network_feedback_channels_are_all_read() -> None:
     """node_tree declares the channels a Feedback node may read; physics must provide each."""
-    from node_tree.channels import FEEDBACK_CHANNELS
+    from motionnet.node_tree.channels import FEEDBACK_CHANNELS
 
     kinds = {"scalar": "scalar", "vector": "vector", "step": "bool"}
     provided = {c.name: c.kind for c in CHANNELS}

@@ -10,11 +10,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from physics.character import Character
-from physics.errors import ControlError, ModelError
-from physics.humanoid import default_humanoid
-from physics.ik import (
+from motionnet.physics.character import Character
+from motionnet.physics.errors import ControlError, ModelError
+from motionnet.physics.humanoid import default_humanoid
+from motionnet.physics.ik import (
     Limb,
     LimbSolution,
     Pose,
@@ -24,8 +23,8 @@ from physics.ik import (
     heading_frame,
     solve,
 )
-from physics.mjcf_build import WorldOptions, build_model, joint_names
-from physics.rotation import matrix_to_quat
+from motionnet.physics.mjcf_build import WorldOptions, build_model, joint_names
+from motionnet.physics.rotation import matrix_to_quat
 
 LIMBS = ("left_foot", "right_foot", "left_hand", "right_hand")
 SAMPLES = 200

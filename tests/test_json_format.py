@@ -12,13 +12,12 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from jsonschema import Draft202012Validator
-
-from node_tree import json_format as jf
-from node_tree.errors import FormatError, SplineError
-from node_tree.graph import Frame, Graph, Group, Reroute
-from node_tree.kinds import KINDS, StepKeys
-from node_tree.network import ChannelKey, compile_graph
-from node_tree.spline import (
+from motionnet.node_tree import json_format as jf
+from motionnet.node_tree.errors import FormatError, SplineError
+from motionnet.node_tree.graph import Frame, Graph, Group, Reroute
+from motionnet.node_tree.kinds import KINDS, StepKeys
+from motionnet.node_tree.network import ChannelKey, compile_graph
+from motionnet.node_tree.spline import (
     CYCLE_MODES,
     EASINGS,
     EXTRAPOLATIONS,

@@ -3,11 +3,11 @@ bench/jump_quality.py)."""
 
 from __future__ import annotations
 
-from controllers.jump_network import JUMP_JSON, JumpParameters, build_jump_network
-from controllers.jump_trials import run_jump
-from node_tree import json_format
-from node_tree.json_format import load
-from node_tree.network import compile_graph
+from motionnet.controllers.jump_network import JUMP_JSON, JumpParameters, build_jump_network
+from motionnet.controllers.jump_trials import run_jump
+from motionnet.node_tree import json_format
+from motionnet.node_tree.json_format import load
+from motionnet.node_tree.network import compile_graph
 
 
 def test_the_shipped_file_is_the_built_network_and_documents_its_parameters() -> None:
@@ -40,8 +40,8 @@ def test_the_stiffness_trajectory_drives_the_push() -> None:
 def test_the_shipped_search_spec_is_the_built_one_and_loads() -> None:
     import json
 
-    from controllers.jump_network import JUMP_SEARCH_SPEC, search_spec
-    from physics.search import load_spec
+    from motionnet.controllers.jump_network import JUMP_SEARCH_SPEC, search_spec
+    from motionnet.physics.search import load_spec
 
     assert json.loads(JUMP_SEARCH_SPEC.read_text(encoding="utf-8")) == \
         search_spec(build_jump_network())

@@ -16,10 +16,10 @@ ROOT = Path(__file__).resolve().parents[1]
 
 PREPARE = textwrap.dedent("""
     import json, sys
-    from physics import kernel_cache
+    from motionnet.physics import kernel_cache
     if sys.argv[1]:
         kernel_cache.use_folder(sys.argv[1])
-    from physics import step_kernel
+    from motionnet.physics import step_kernel
     first = step_kernel.prepare()
     again = step_kernel.prepare()
     print(json.dumps({"how": first.how, "cache_path": first.cache_path, "again": again.how,
@@ -54,14 +54,14 @@ def test_a_named_folder_holds_the_cache_and_a_second_process_loads_it(tmp_path):
 
 def test_the_folder_reaches_the_processes_it_starts(tmp_path):
     """use_folder travels in the environment, so spawned search workers cache there too."""
-    from physics import kernel_cache
+    from motionnet.physics import kernel_cache
 
     folder = tmp_path / "kernels"
     before = os.environ.get(kernel_cache.ENVIRONMENT)
     try:
         kernel_cache.use_folder(folder)
         assert kernel_cache.folder() == folder
-        child = subprocess.run([sys.executable, "-c", "from physics import kernel_cache; "
+        child = subprocess.run([sys.executable, "-c", "from motionnet.physics import kernel_cache; "
                                 "print(kernel_cache.folder())"], cwd=ROOT, text=True,
                                capture_output=True, check=True).stdout.strip()
         assert child == str(folder)

@@ -11,12 +11,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from physics.character import Character
-from physics.errors import ModelError
-from physics.humanoid import default_humanoid
-from physics.mjcf_build import WorldOptions, build_model, to_mjcf
-from physics.mjcf_import import (
+from motionnet.physics.character import Character
+from motionnet.physics.errors import ModelError
+from motionnet.physics.humanoid import default_humanoid
+from motionnet.physics.mjcf_build import WorldOptions, build_model, to_mjcf
+from motionnet.physics.mjcf_import import (
     ImportNote,
     ImportResult,
     critical_kd,

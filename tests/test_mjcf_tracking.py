@@ -15,13 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from physics.character import Character
-from physics.control import Controller, ControlTargets
-from physics.mjcf_build import WorldOptions
-from physics.mjcf_import import import_mjcf
-from physics.rotation import quat_conjugate, quat_from_axis_angle, quat_multiply
-from physics.simulation import Simulation
+from motionnet.physics.character import Character
+from motionnet.physics.control import Controller, ControlTargets
+from motionnet.physics.mjcf_build import WorldOptions
+from motionnet.physics.mjcf_import import import_mjcf
+from motionnet.physics.rotation import quat_conjugate, quat_from_axis_angle, quat_multiply
+from motionnet.physics.simulation import Simulation
 
 TOLERANCE_DEG = 2.0
 SETTLE_S = 0.5

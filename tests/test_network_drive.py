@@ -6,14 +6,13 @@ import re
 
 import numpy as np
 import pytest
-
-from node_tree.channels import CONTROL_CHANNELS, FEEDBACK_CHANNELS, ChannelSpec
-from node_tree.graph import Graph
-from node_tree.network import ChannelKey, compile_graph
-from node_tree.values import Step
-from physics.errors import ControlError
-from physics.network_control import APPLY, NetworkController, applications_by_channel
-from physics.simulation import Simulation
+from motionnet.node_tree.channels import CONTROL_CHANNELS, FEEDBACK_CHANNELS, ChannelSpec
+from motionnet.node_tree.graph import Graph
+from motionnet.node_tree.network import ChannelKey, compile_graph
+from motionnet.node_tree.values import Step
+from motionnet.physics.errors import ControlError
+from motionnet.physics.network_control import APPLY, NetworkController, applications_by_channel
+from motionnet.physics.simulation import Simulation
 
 
 def lift_network(hip_apex: float, knee_apex: float = 0.9) -> Graph:
@@ -157,8 +156,8 @@ def test_every_control_channel_changes_the_targets_it_names() -> None:
 def test_run_walk_refuses_a_graph_or_character_the_simulation_does_not_run() -> None:
     """With `sim`, run_walk continues that simulation: another graph (or a character) given
     beside it would be silently ignored, so it is refused; the sim's own graph or None is fine."""
-    from controllers.walk_trials import run_walk, walk_simulation
-    from physics.humanoid import default_humanoid
+    from motionnet.controllers.walk_trials import run_walk, walk_simulation
+    from motionnet.physics.humanoid import default_humanoid
 
     graph, other = lift_network(0.5), lift_network(0.6)
     sim = walk_simulation(graph)

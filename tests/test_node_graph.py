@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import pytest
-
-from node_tree.errors import (
+from motionnet.node_tree.errors import (
     CycleError,
     GraphError,
     MissingInputError,
@@ -12,9 +11,9 @@ from node_tree.errors import (
     SocketKindError,
     UnknownChannelError,
 )
-from node_tree.graph import Graph, Group
-from node_tree.kinds import KINDS
-from node_tree.network import ChannelKey, compile_graph, graph_with_parameters
+from motionnet.node_tree.graph import Graph, Group
+from motionnet.node_tree.kinds import KINDS
+from motionnet.node_tree.network import ChannelKey, compile_graph, graph_with_parameters
 
 
 def constant_to(channel: str, value, **target) -> Graph:
@@ -208,8 +207,8 @@ def test_exposed_parameters_as_one_vector() -> None:
 
 def _rated_parameter_graph() -> Graph:
     """Keys made in a 24 fps scene, a spline key value and a step key time exposed."""
-    from node_tree.kinds import StepKeys
-    from node_tree.spline import Keyframe, Spline
+    from motionnet.node_tree.kinds import StepKeys
+    from motionnet.node_tree.spline import Keyframe, Spline
 
     g = Graph()
     g.add("lift", "Trajectory", splines=(Spline(
@@ -227,8 +226,8 @@ def _rated_parameter_graph() -> Graph:
 
 def test_an_applied_parameter_keeps_the_frame_rate() -> None:
     """The search's parameterised controllers are evaluated in the frames they were keyed in."""
-    from node_tree.json_format import dumps, loads
-    from node_tree.kinds import StepKeys
+    from motionnet.node_tree.json_format import dumps, loads
+    from motionnet.node_tree.kinds import StepKeys
 
     g = _rated_parameter_graph()
     for base in (g, loads(dumps(g))):  # in memory, and as a worker reads it
@@ -374,7 +373,7 @@ def nested_tens(levels: int) -> Graph:
 
 
 def test_groups_that_inline_to_too_many_nodes_are_an_error_before_the_work() -> None:
-    from node_tree.graph import MAX_INLINED_NODES, inline_groups, inlined_node_count
+    from motionnet.node_tree.graph import MAX_INLINED_NODES, inline_groups, inlined_node_count
 
     assert inlined_node_count(nested_tens(3)) == len(inline_groups(nested_tens(3)).nodes) == 1000
     g = nested_tens(6)  # 49 s and 229 MB before

@@ -7,11 +7,10 @@ import math
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from node_tree.graph import Graph
-from node_tree.kinds import step_at
-from node_tree.network import ChannelKey, compile_graph
-from node_tree.values import Step
+from motionnet.node_tree.graph import Graph
+from motionnet.node_tree.kinds import step_at
+from motionnet.node_tree.network import ChannelKey, compile_graph
+from motionnet.node_tree.values import Step
 
 OUT = ChannelKey("toe_heel_ratio")
 

@@ -5,9 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from physics.control import Controller, ControlTargets, EffectorTarget
-from physics.simulation import Simulation
+from motionnet.physics.control import Controller, ControlTargets, EffectorTarget
+from motionnet.physics.simulation import Simulation
 
 UPPER_BODY = {"torso", "head", "left_upper_arm", "left_forearm", "left_hand",
               "right_upper_arm", "right_forearm", "right_hand"}

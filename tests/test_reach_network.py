@@ -3,10 +3,10 @@ reaches each target the trajectory holds."""
 
 from __future__ import annotations
 
-from controllers.reach_network import REACH_JSON, ReachParameters, build_reach_network
-from controllers.reach_trials import run_reach
-from node_tree import json_format
-from node_tree.json_format import load
+from motionnet.controllers.reach_network import REACH_JSON, ReachParameters, build_reach_network
+from motionnet.controllers.reach_trials import run_reach
+from motionnet.node_tree import json_format
+from motionnet.node_tree.json_format import load
 
 
 def test_the_shipped_file_is_the_built_network() -> None:

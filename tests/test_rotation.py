@@ -9,11 +9,10 @@ import math
 import mujoco
 import numpy as np
 import pytest
-
-from physics import rotation
-from physics.errors import ControlError
-from physics.frames import heading_angle, heading_matrix, heading_quat
-from physics.rotation import (
+from motionnet.physics import rotation
+from motionnet.physics.errors import ControlError
+from motionnet.physics.frames import heading_angle, heading_matrix, heading_quat
+from motionnet.physics.rotation import (
     axis_angle_matrix,
     intrinsic_angles,
     matrix_angle,

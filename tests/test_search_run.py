@@ -13,9 +13,8 @@ import sys
 from pathlib import Path
 
 import pytest
-
-from physics.search import Progress, run_search, spec_from_dict
-from physics.search.executors import dask_available
+from motionnet.physics.search import Progress, run_search, spec_from_dict
+from motionnet.physics.search.executors import dask_available
 
 ROOT = Path(__file__).resolve().parent.parent
 CONTROLLERS = ROOT / "controllers"
@@ -74,7 +73,7 @@ def test_interrupted_then_resumed_equals_uninterrupted(spec, reference, tmp_path
 
 
 def test_cancel_by_exception_keeps_the_archive(spec, tmp_path) -> None:
-    from physics.search import SearchCancelled
+    from motionnet.physics.search import SearchCancelled
 
     def stop(progress: Progress) -> None:
         raise SearchCancelled
@@ -84,15 +83,15 @@ def test_cancel_by_exception_keeps_the_archive(spec, tmp_path) -> None:
 
 
 def test_cli_resume_prints_progress_and_exports(reference, tmp_path) -> None:
-    """`python -m physics.search` (physics/search/cli.py, as `motionnet_addon search`): the
-    archive beside the spec by default, resumed, a progress line per batch, the summary."""
+    """`python -m motionnet.physics.search` (physics/search/cli.py, as `motionnet search`):
+    the archive beside the spec by default, resumed, a progress line per batch, the summary."""
     spec_path = tmp_path / "spec.json"
     spec_path.write_text(json.dumps(small_spec_data()))
     archive = tmp_path / "spec.archive.jsonl"
     archive.write_bytes(reference[0].read_bytes())
     extra = 4
-    run = subprocess.run([sys.executable, "-m", "physics.search", str(spec_path), "--resume",
-                          "--workers", "2", "--budget", str(BUDGET + extra)],
+    run = subprocess.run([sys.executable, "-m", "motionnet.physics.search", str(spec_path),
+                          "--resume", "--workers", "2", "--budget", str(BUDGET + extra)],
                          cwd=ROOT, capture_output=True, text=True, timeout=60,
                          env=os.environ | {"PYTHONPATH": str(ROOT)})
     assert run.returncode == 0, run.stderr
@@ -116,7 +115,7 @@ def test_cli_errors_are_one_line_before_any_rollout(tmp_path, capsys, argv, stat
                                                     words) -> None:
     """The search command line's checks and one-line errors (the add-on's search command is
     the same code: tests/blender/test_bad_cli.py checks it there)."""
-    from physics.search.cli import main
+    from motionnet.physics.search.cli import main
 
     spec_path = tmp_path / "spec.json"
     spec_path.write_text(json.dumps(small_spec_data()))
@@ -133,15 +132,29 @@ def test_cli_errors_are_one_line_before_any_rollout(tmp_path, capsys, argv, stat
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.json", "spec.json"]
 
 
-def test_local_executor_workers_add_the_site_dir_first(tmp_path) -> None:
-    """The pool the Blender side starts (`site_dir`: the extension root) imports from there."""
-    from physics.search.executors import local_executor
-
-    (tmp_path / "motionnet_probe_module.py").write_text("VALUE = 'found'\n")
-    with local_executor(1, site_dir=tmp_path) as executor:
-        found = executor.submit(eval, "__import__('motionnet_probe_module').VALUE").result()
-        first = executor.submit(eval, "__import__('sys').path").result()
-    assert found == "found" and str(tmp_path) in first
+def test_workers_load_the_package_under_the_parents_name_for_it(tmp_path) -> None:
+    """A parent that has MotionNet as `bl_ext.<repo>.motionnet` (Blender) gets workers that
+    load it under that name, from its folder, and under no other: what it pickles to them
+    (by module name) unpickles there, and no top-level physics or node_tree appears."""
+    (tmp_path / "bl_ext_probe").mkdir()
+    (tmp_path / "bl_ext_probe" / "motionnet").symlink_to(ROOT)
+    code = ("import importlib, sys\n"
+            "sys.path.insert(0, sys.argv[1])\n"
+            "executors = importlib.import_module("
+            "'bl_ext_probe.motionnet.physics.search.executors')\n"
+            "from bl_ext_probe.motionnet.physics.search.spec import Parameter\n"
+            "with executors.local_executor(1) as pool:\n"
+            "    names = pool.submit(eval, \"sorted(name.split('.')[0] for name in "
+            "__import__('sys').modules if 'motionnet' in name or name.split('.')[0] in "
+            "('physics', 'node_tree'))\").result()\n"
+            "    echoed = pool.submit(eval, 'x', {'x': Parameter('gain', 'value', 0.0, 1.0)})"
+            ".result()\n"
+            "print(sorted(set(names)), type(echoed).__module__, echoed)\n")
+    run = subprocess.run([sys.executable, "-c", code, str(tmp_path)], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.stdout.split(maxsplit=2)[:2] == ["['bl_ext_probe']",
+                                                "bl_ext_probe.motionnet.physics.search.spec"]
 
 
 @pytest.mark.skipif(not dask_available(), reason="dask[distributed] is not installed: pip "
@@ -158,12 +171,12 @@ def test_dask_cluster_gives_the_same_archive_as_local(spec, reference, tmp_path)
 def test_the_command_line_and_the_job_import_without_mujoco() -> None:
     """The add-on imports physics.search.cli and .job when it is enabled, which must stay
     cheap: physics.search loads its names on first use, every one of them."""
-    import physics.search
+    from motionnet.physics import search as physics_search
 
-    code = ("import sys, physics.search.cli, physics.search.job; "
-            "print('mujoco' in sys.modules, 'physics.search.sampler' in sys.modules)")
+    code = ("import sys, motionnet.physics.search.cli, motionnet.physics.search.job; "
+            "print('mujoco' in sys.modules, 'motionnet.physics.search.sampler' in sys.modules)")
     run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
                          text=True, timeout=60, env=os.environ | {"PYTHONPATH": str(ROOT)})
     assert run.stdout.split() == ["False", "False"], run.stderr
-    assert all(getattr(physics.search, name) is not None for name in physics.search.__all__)
-    assert set(physics.search.__all__) <= set(dir(physics.search))
+    assert all(getattr(physics_search, name) is not None for name in physics_search.__all__)
+    assert set(physics_search.__all__) <= set(dir(physics_search))

@@ -7,11 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from node_tree.errors import FormatError
-from physics.search.archive import Archive, RolloutRecord
-from physics.search.rbf import ParameterisedController, interpolate
-from physics.search.spec import load_spec, spec_from_dict
+from motionnet.node_tree.errors import FormatError
+from motionnet.physics.search.archive import Archive, RolloutRecord
+from motionnet.physics.search.rbf import ParameterisedController, interpolate
+from motionnet.physics.search.spec import load_spec, spec_from_dict
 
 CONTROLLERS = Path(__file__).resolve().parent.parent / "controllers"
 

@@ -7,8 +7,7 @@ from pathlib import Path
 
 import pytest
 from jsonschema import Draft202012Validator
-
-from node_tree.json_format import SCHEMA_PATH, load
+from motionnet.node_tree.json_format import SCHEMA_PATH, load
 
 CONTROLLERS = sorted(
     path for path in (Path(__file__).resolve().parent.parent / "controllers").glob("*.json")

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from physics.control import Controller, ControlTargets
-from physics.errors import ModelError, SimulationDivergedError
-from physics.mjcf_build import WorldOptions
-from physics.simulation import Simulation
+from motionnet.physics.control import Controller, ControlTargets
+from motionnet.physics.errors import ModelError, SimulationDivergedError
+from motionnet.physics.mjcf_build import WorldOptions
+from motionnet.physics.simulation import Simulation
 
 
 def test_rates_and_tick() -> None:

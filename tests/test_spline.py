@@ -12,8 +12,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from node_tree.spline import (
+from motionnet.node_tree.spline import (
     CyclesModifier,
     Keyframe,
     Spline,
@@ -323,7 +322,7 @@ def test_step_keys_keep_their_frame_rate_and_equal_plain_keys():
     import copy
     import pickle
 
-    from node_tree.kinds import StepKeys, step_at
+    from motionnet.node_tree.kinds import StepKeys, step_at
 
     keys = StepKeys(((0.0, 1.0), (0.5, 0.0), (1.0, 0.0)), 60.0)
     assert keys == ((0.0, 1.0), (0.5, 0.0), (1.0, 0.0))
@@ -365,7 +364,7 @@ def test_a_frame_rate_must_hold_the_keys_in_float32_frames():
 
 
 def test_step_keys_refuse_a_bad_rate_and_keys_on_one_frame():
-    from node_tree.kinds import StepKeys
+    from motionnet.node_tree.kinds import StepKeys
 
     for rate in (0.0, -1.0, math.inf, math.nan, "60", True):
         with pytest.raises(SplineError, match="step keys: frame_rate"):

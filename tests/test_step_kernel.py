@@ -15,15 +15,14 @@ import math
 import mujoco
 import numpy as np
 import pytest
-
-from controllers.walk_network import WALK_JSON
-from controllers.walk_trials import walk_simulation
-from node_tree.json_format import load
-from physics import step_kernel
-from physics.control import Controller, ControlTargets, EffectorTarget
-from physics.humanoid import default_humanoid
-from physics.mjcf_build import WorldOptions
-from physics.simulation import Simulation
+from motionnet.controllers.walk_network import WALK_JSON
+from motionnet.controllers.walk_trials import walk_simulation
+from motionnet.node_tree.json_format import load
+from motionnet.physics import step_kernel
+from motionnet.physics.control import Controller, ControlTargets, EffectorTarget
+from motionnet.physics.humanoid import default_humanoid
+from motionnet.physics.mjcf_build import WorldOptions
+from motionnet.physics.simulation import Simulation
 
 PARTS = ("pd", "char", "gc", "balance", "moment", "ankle", "roll", "effectors", "root", "limit")
 TOLERANCE = 1e-8  # N m

@@ -9,17 +9,16 @@ import math
 import numpy as np
 import pytest
 from jsonschema import Draft202012Validator
-
-from controllers.walk_network import (
+from motionnet.controllers.walk_network import (
     WALK_JSON,
     WalkParameters,
     build_walk_network,
     set_desired_velocity,
 )
-from controllers.walk_trials import run_walk, walk_simulation
-from node_tree import json_format
-from node_tree.json_format import load
-from node_tree.network import compile_graph
+from motionnet.controllers.walk_trials import run_walk, walk_simulation
+from motionnet.node_tree import json_format
+from motionnet.node_tree.json_format import load
+from motionnet.node_tree.network import compile_graph
 
 
 def test_the_shipped_file_is_the_built_network_and_documents_its_parameters() -> None:

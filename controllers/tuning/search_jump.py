@@ -1,13 +1,12 @@
 """Local random search over the jump's parameters (how the shipped numbers were found).
 
-`python -m controllers.tuning.search_jump [--rounds N] [--seed S] [--jitters J]` perturbs the
-best parameters so far, a few fields at a time, and keeps a change when the score rises. A jump
-that lands balanced, has a real flight (MIN_HEIGHT, MIN_FLIGHT) and stands for HOLD s scores 2
-plus its distance (capped at TARGET); a fall scores how long it stood after landing. With
-`--jitters J` a candidate's score is the mean over it and J copies with small random changes,
-so the jump found also works for numbers near it (what an animator editing it, and the RBF
-search, need). Prints the best parameters as a `JumpParameters().replace(...)` call.
-"""
+`python -m motionnet.controllers.tuning.search_jump [--rounds N] [--seed S] [--jitters J]`
+perturbs the best parameters so far, a few fields at a time, and keeps a change when the score
+rises. A jump that lands balanced, has a real flight (MIN_HEIGHT, MIN_FLIGHT) and stands for
+HOLD s scores 2 plus its distance (capped at TARGET); a fall scores how long it stood after
+landing. With `--jitters J` a candidate's score is the mean over it and J copies with small
+random changes, so the jump found also works for numbers near it (what an animator editing it,
+and the RBF search, need). Prints the best parameters as a `JumpParameters().replace(...)` call."""
 
 from __future__ import annotations
 
@@ -15,8 +14,8 @@ import argparse
 import dataclasses
 import random
 
-from controllers.jump_network import JumpParameters, build_jump_network
-from controllers.jump_trials import run_jump
+from ..jump_network import JumpParameters, build_jump_network
+from ..jump_trials import run_jump
 
 STEPS = {"crouch_end": 0.05, "take_off": 0.03, "tuck": 0.05, "crouch_start": 0.05}
 FIXED = {"landing_force", "elbow"}

@@ -1,19 +1,18 @@
 """Local random search for a jump whose distance the crouch lean sets (how the numbers were found).
 
 The sampling search of thesis 4.2 interpolates successes, so it needs a jump that lands and
-stands for every crouch lean in a range, with a distance that grows with the lean, not one
-that works for exact numbers only. `python -m controllers.tuning.search_jump_range [--rounds N]
-[--seed S]` perturbs the landing and flight numbers of the best parameters so far and keeps a
-change when the score rises. A candidate runs, for each crouch lean of LEANS (the search
-spec's lean limits), once as it is and JITTERS times with the numbers the search spec holds
-moved by up to +-HELD (the search's own spread; fixed draws, so candidates meet the same
-ones), each for ROLLOUT s as a search rollout does. Its score is the share that land
-balanced and stand to the end, plus half of each of: the share of neighbouring leans whose
-distances rise, the feet-distance range over the leans (1 at WIDTH m), and the distance at
-the shipped lean (1 at FAR m). Prints the best parameters as a `JumpParameters().replace(...)`.
-The numbers of 2026-12-14 came from 70 rounds with seed 3 from the earlier ones (best at
-round 33); the shipped crouch lean was then set to 0.58.
-"""
+stands for every crouch lean in a range, with a distance that grows with the lean, not one that
+works for exact numbers only. `python -m motionnet.controllers.tuning.search_jump_range
+[--rounds N] [--seed S]` perturbs the landing and flight numbers of the best parameters so far
+and keeps a change when the score rises. A candidate runs, for each crouch lean of LEANS (the
+search spec's lean limits), once as it is and JITTERS times with the numbers the search spec
+holds moved by up to +-HELD (the search's own spread; fixed draws, so candidates meet the same
+ones), each for ROLLOUT s as a search rollout does. Its score is the share that land balanced
+and stand to the end, plus half of each of: the share of neighbouring leans whose distances
+rise, the feet-distance range over the leans (1 at WIDTH m), and the distance at the shipped
+lean (1 at FAR m). Prints the best parameters as a `JumpParameters().replace(...)`. The numbers
+of 2026-12-14 came from 70 rounds with seed 3 from the earlier ones (best at round 33); the
+shipped crouch lean was then set to 0.58."""
 
 from __future__ import annotations
 
@@ -24,8 +23,8 @@ from multiprocessing import Pool
 
 import numpy as np
 
-from controllers.jump_network import HELD, JumpParameters, build_jump_network
-from controllers.jump_trials import run_jump
+from ..jump_network import HELD, JumpParameters, build_jump_network
+from ..jump_trials import run_jump
 
 LEANS = tuple(np.round(np.linspace(0.36, 0.62, 13), 4))  # rad, the crouch leans scored
 JITTERS = 2  # perturbed copies per lean

@@ -5,7 +5,8 @@ This search once tuned the time-periodic walk that the contact-timed walk starte
 shipped numbers came from `search_walk_speeds.py`, whose score covers speeds, pushes and slopes
 (controllers/README.md).
 
-    python -m controllers.tuning.search_walk OUT.json [--seed N] [--iterations N] [--start IN.json]
+    python -m motionnet.controllers.tuning.search_walk OUT.json [--seed N] [--iterations N] \
+        [--start IN.json]
 
 A (1+4) search: each iteration mutates one to three numbers of the best parameter set (knot
 values of the trajectories and scalar gains), simulates the four candidates on two processes
@@ -28,8 +29,8 @@ from multiprocessing import Pool
 
 import numpy as np
 
-from controllers.walk_network import WalkParameters, build_walk_network
-from controllers.walk_trials import PUSH_SECONDS, walk_simulation
+from ..walk_network import WalkParameters, build_walk_network
+from ..walk_trials import PUSH_SECONDS, walk_simulation
 
 SCALARS = {"step_duration": 0.01, "lean": 0.015, "start_sway": 0.008, "swing_hip_out": 0.015,
            "sagittal_cd": 0.05, "sagittal_cv": 0.04, "coronal_cd": 0.05, "coronal_cv": 0.04,

@@ -1,6 +1,6 @@
 """Local random search of the contact-timed walk over speeds, pushes and slopes.
 
-    python -m controllers.tuning.search_walk_speeds OUT.json [--seed N] [--iterations N]
+    python -m motionnet.controllers.tuning.search_walk_speeds OUT.json [--seed N] [--iterations N]
         [--start IN.json] [--log TRIALS.jsonl]
 
 A (1+1) search on one process (the machine is shared): each iteration mutates one to three
@@ -33,9 +33,9 @@ import time
 
 import numpy as np
 
-from controllers.tuning.search_walk import mutate
-from controllers.walk_network import WalkParameters, build_walk_network, set_desired_velocity
-from controllers.walk_trials import run_walk, survives_push, walk_simulation
+from ..walk_network import WalkParameters, build_walk_network, set_desired_velocity
+from ..walk_trials import run_walk, survives_push, walk_simulation
+from .search_walk import mutate
 
 SCALARS = {"step_duration": 0.015, "lean": 0.015, "swing_hip_out": 0.015,
            "sagittal_cd": 0.05, "sagittal_cv": 0.05, "coronal_cd": 0.05, "coronal_cv": 0.04,

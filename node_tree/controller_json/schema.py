@@ -2,7 +2,7 @@
 
 Why generated: node kinds are declared once (`kinds.KINDS`), so the shipped schema file
 (`node_tree/schema/controller.schema.json`) is this module's output, checked by a test and by
-`python -m node_tree.json_format --check-schema`, and can never fall behind the reader.
+`python -m motionnet.node_tree.json_format --check-schema`, and can never fall behind the reader.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
-"""Headless search: `python -m physics.search SPEC [--archive DIR] [--workers N] ...`.
+"""Headless search: `python -m motionnet.physics.search SPEC [--archive DIR] [--workers N] ...`.
 
-The command line itself is physics/search/cli.py, shared with `python -m motionnet_addon
+The command line itself is physics/search/cli.py, shared with `python -m motionnet
 search`; this entry point keeps the archive beside the spec by default and draws no plot.
 """
 

@@ -21,9 +21,9 @@ from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from node_tree.atomic_file import atomic_write_text
-from node_tree.errors import FormatError
-from node_tree.text import excerpt
+from ...node_tree.atomic_file import atomic_write_text
+from ...node_tree.errors import FormatError
+from ...node_tree.text import excerpt
 
 # `from .. import module`: the layering checker reads `from ..x import` as a sibling package
 from .. import errors

@@ -1,5 +1,5 @@
-"""The search command line, written once for `python -m physics.search` and
-`python -m motionnet_addon search`, so the two cannot drift.
+"""The search command line, written once for `python -m motionnet.physics.search` and
+`python -m motionnet search`, so the two cannot drift.
 
 Both take the arguments of `add_arguments`, check every one before any rollout (output folders
 included), print the same start line, progress line and summary, and end each error in one line
@@ -21,8 +21,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn, TextIO, cast
 
-from node_tree.text import excerpt
-
+from ...node_tree.text import excerpt
 from .job import SearchJob, SearchPaths
 
 if TYPE_CHECKING:
@@ -175,8 +174,7 @@ _ErrorTypes = tuple[type[BaseException], ...]
 
 def known_errors() -> tuple[type[BaseException], ...]:
     """The errors that say what is wrong themselves: the pure packages' own, and OSError."""
-    from node_tree.errors import NodeTreeError
-
+    from ...node_tree.errors import NodeTreeError
     from ..errors import PhysicsError
 
     return (NodeTreeError, PhysicsError, CommandLineError, OSError)
@@ -261,14 +259,13 @@ def add_arguments(parser: argparse.ArgumentParser, *, default_archive: str,
 
 
 def run(args: argparse.Namespace, *, default_paths: Callable[[Path], SearchPaths],
-        plot: Plotter | None = None, site_dir: str | os.PathLike[str] | None = None,
+        plot: Plotter | None = None,
         known: tuple[type[BaseException], ...] = ()) -> int:
     """The search of `args.spec`, headless: 0 when it ran, 130 when interrupted (the archive
     keeps every finished rollout); UsageError for an argument that cannot be used, CommandError
     naming the spec, archive or scheduler for a failed run. `known` are the caller's own
     error classes that say what is wrong (a spec or a plot that failed with one is named)."""
-    from node_tree.errors import FormatError
-
+    from ...node_tree.errors import FormatError
     from .spec import load_spec
 
     if args.fresh and args.resume:
@@ -284,7 +281,7 @@ def run(args: argparse.Namespace, *, default_paths: Callable[[Path], SearchPaths
         raise CommandError(f"{spec_path}: {describe(error)}") from error
     paths = SearchPaths.in_folder(folder) if folder is not None else default_paths(spec_path)
     job = SearchJob(spec, paths, workers=args.workers, address=args.scheduler,
-                    budget=args.budget, fresh=args.fresh, site_dir=site_dir)
+                    budget=args.budget, fresh=args.fresh)
     where = (f"scheduler {args.scheduler}" if args.scheduler
              else f"{args.workers or 'one per CPU'} worker processes")
     state = f"resuming {paths.archive}" if job.resumes else f"new archive {paths.archive}"
@@ -316,8 +313,8 @@ def run(args: argparse.Namespace, *, default_paths: Callable[[Path], SearchPaths
     return 0
 
 
-def parser(prog: str = "python -m physics.search") -> argparse.ArgumentParser:
-    """The command line of `python -m physics.search` (no Blender, so no plot)."""
+def parser(prog: str = "python -m motionnet.physics.search") -> argparse.ArgumentParser:
+    """The command line of `python -m motionnet.physics.search` (no Blender, so no plot)."""
     main_parser = OneLineParser(prog=prog, description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     main_parser.add_argument("--debug", action="store_true",
@@ -328,7 +325,8 @@ def parser(prog: str = "python -m physics.search") -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """`python -m physics.search`: the search with the archive beside the spec by default."""
+    """`python -m motionnet.physics.search`: the search with the archive beside the spec by
+    default."""
     args = parser().parse_args(argv)
     return report_errors(lambda: run(args, default_paths=SearchPaths.beside_spec),
                          debug=args.debug)

@@ -13,9 +13,10 @@ import multiprocessing
 import multiprocessing.connection
 import os
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor
-from typing import Any, cast
+
+from ..package_start import start_code
 
 
 def default_workers() -> int:
@@ -45,33 +46,23 @@ def watch_parent() -> None:
     threading.Thread(target=wait_for_parent, name="watch parent", daemon=True).start()
 
 
-# What a worker started with a `site_dir` runs first, through the builtin `exec` (the initializer
-# must unpickle with the stdlib alone: the pure packages are importable only after addsitedir).
-WORKER_START = ("import site\nsite.addsitedir({site_dir!r})\n"
-                f"from {__name__} import watch_parent\nwatch_parent()\n")
+def worker_start() -> str:
+    """What every worker runs first, through the builtin `exec` (so the initializer unpickles
+    with the stdlib alone): the package under this process's name for it, then watch_parent."""
+    return start_code(f"from {__name__} import watch_parent\nwatch_parent()\n")
 
 
 @contextlib.contextmanager
-def local_executor(workers: int | None = None, *,
-                   site_dir: str | os.PathLike[str] | None = None) -> Iterator[Executor]:
+def local_executor(workers: int | None = None) -> Iterator[Executor]:
     """Spawned worker processes: no inherited MuJoCo or Blender state, same on every OS;
     each exits when this process does, however it ends (a kill -9, a crashed Blender).
 
-    `site_dir` is a folder each worker adds with `site.addsitedir` before anything else, for a
-    parent (Blender) whose pure packages are not on the workers' sys.path; without it the
-    workers import this module by name, as the parent did.
+    The workers load the package under this process's name for it (package_start), so the
+    same code runs from a checkout, from pytest and from inside Blender.
     """
-    initializer: Callable[..., object]
-    initargs: tuple[Any, ...]
-    if site_dir is None:
-        initializer, initargs = watch_parent, ()
-    else:
-        initializer, initargs = exec, (WORKER_START.format(site_dir=os.fspath(site_dir)), {})
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers or default_workers(), mp_context=context,
-                             # casts: the two branches' initializers take different arguments
-                             initializer=cast("Callable[..., object]", initializer),
-                             initargs=cast("tuple[Any, ...]", initargs)) as executor:
+                             initializer=exec, initargs=(worker_start(), {})) as executor:
         yield executor
 
 
@@ -79,7 +70,9 @@ def local_executor(workers: int | None = None, *,
 def dask_executor(address: str) -> Iterator[Executor]:
     """The executor of a Dask client connected to an existing scheduler (`tcp://host:8786`).
 
-    The workers must be able to import node_tree and physics (same code on the cluster).
+    Workers that have this package's folder (a local cluster) load it from there under this
+    process's name for it; elsewhere the same MotionNet must be installed under that name.
+    Workers that join after the connection are not set up.
     """
     try:
         from dask.distributed import Client
@@ -88,16 +81,16 @@ def dask_executor(address: str) -> Iterator[Executor]:
                            "locally without a scheduler address") from error
     client = Client(address)
     try:
+        client.run(exec, start_code(), {})
         yield client.get_executor(pure=False)
     finally:
         client.close()
 
 
 @contextlib.contextmanager
-def executor_for(workers: int | None = None, address: str | None = None, *,
-                 site_dir: str | os.PathLike[str] | None = None) -> Iterator[Executor]:
+def executor_for(workers: int | None = None, address: str | None = None) -> Iterator[Executor]:
     """A Dask executor given an address, else a local process pool (see local_executor)."""
     manager = (dask_executor(address) if address
-               else local_executor(workers, site_dir=site_dir))
+               else local_executor(workers))
     with manager as executor:
         yield executor

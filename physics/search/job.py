@@ -9,7 +9,6 @@ operator polls it). Importing this module is cheap: the search itself loads when
 
 from __future__ import annotations
 
-import os
 import threading
 import time
 from collections.abc import Callable
@@ -29,7 +28,8 @@ class SearchPaths:
     """One search's files: the archive, the parameterised export, the plot, the controller.
 
     `in_folder` is the layout of the Blender panel and `--archive DIR`; `beside_spec` the
-    default of `python -m physics.search` (SPEC.archive.jsonl, SPEC.parameterised.json, ...).
+    default of `python -m motionnet.physics.search` (SPEC.archive.jsonl,
+    SPEC.parameterised.json, ...).
     """
 
     archive: Path
@@ -115,11 +115,9 @@ class SearchJob:
     def __init__(self, spec: SearchSpec, folder: str | Path | SearchPaths, *,
                  workers: int | None = None, address: str | None = None,
                  budget: int | None = None, fresh: bool = False,
-                 cancel_after: int | None = None, keep_controller: bool = False,
-                 site_dir: str | os.PathLike[str] | None = None) -> None:
+                 cancel_after: int | None = None, keep_controller: bool = False) -> None:
         self.spec = spec
         self.paths = folder if isinstance(folder, SearchPaths) else SearchPaths.in_folder(folder)
-        self.site_dir = site_dir  # for the workers (see executors.local_executor)
         self.workers = workers or None
         self.address = address or None
         self.budget = budget or spec.budget
@@ -164,7 +162,7 @@ class SearchJob:
         started = time.perf_counter()
         self.paths.folder.mkdir(parents=True, exist_ok=True)
         try:
-            with executor_for(self.workers, self.address, site_dir=self.site_dir) as executor:
+            with executor_for(self.workers, self.address) as executor:
                 result = self._search(run_search, executor)
             if self.keep_controller:  # what was searched (a scene's tree), beside its archive
                 self.paths.controller.write_text(self.spec.controller_text)

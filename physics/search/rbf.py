@@ -14,11 +14,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from node_tree.atomic_file import atomic_write_text
-from node_tree.errors import FormatError
+from ...node_tree.atomic_file import atomic_write_text
+from ...node_tree.errors import FormatError
 
 if TYPE_CHECKING:
-    from node_tree.graph import Graph
+    from ...node_tree.graph import Graph
 
 
 def _kernel(r: np.ndarray, kind: str, scale: float) -> np.ndarray:
@@ -100,8 +100,8 @@ class ParameterisedController:
 
     def graph_for(self, objective: ArrayLike) -> Graph:
         """The controller graph with the interpolated parameters written in."""
-        from node_tree.json_format import graph_from_dict
-        from node_tree.network import graph_with_parameters
+        from ...node_tree.json_format import graph_from_dict
+        from ...node_tree.network import graph_with_parameters
 
         return graph_with_parameters(graph_from_dict(self.controller),
                                      self.parameters_for(objective))

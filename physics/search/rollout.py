@@ -13,10 +13,10 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from node_tree.errors import NodeTreeError
-from node_tree.graph import Graph
-from node_tree.json_format import loads
-from node_tree.network import compile_graph
+from ...node_tree.errors import NodeTreeError
+from ...node_tree.graph import Graph
+from ...node_tree.json_format import loads
+from ...node_tree.network import compile_graph
 
 # `from .. import module`: the layering checker reads `from ..x import` as a sibling package
 from .. import errors, network_control, simulation

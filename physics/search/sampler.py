@@ -18,9 +18,8 @@ from typing import cast
 
 import numpy as np
 
-from node_tree.errors import FormatError
-from node_tree.json_format import loads
-
+from ...node_tree.errors import FormatError
+from ...node_tree.json_format import loads
 from .archive import Archive, RolloutRecord, lock_archive
 from .executors import executor_for
 from .rbf import ParameterisedController, interpolate
@@ -223,7 +222,7 @@ def _search(spec: SearchSpec, archive: Archive, executor: Executor, budget: int,
 def parameterised_controller(spec: SearchSpec,
                              records: Iterable[RolloutRecord]) -> ParameterisedController:
     """The export: the controller plus every success, interpolated by `parameters_for`."""
-    from node_tree.json_format import graph_to_dict
+    from ...node_tree.json_format import graph_to_dict
 
     parameters = []
     for p in spec.parameters:

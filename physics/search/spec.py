@@ -14,11 +14,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from node_tree.checked import Reader, dotted, first_duplicate, object_pairs
-from node_tree.errors import FormatError, NodeTreeError
-from node_tree.graph import Graph
-from node_tree.json_format import loads as load_graph_text
-from node_tree.text import excerpt
+from ...node_tree.checked import Reader, dotted, first_duplicate, object_pairs
+from ...node_tree.errors import FormatError, NodeTreeError
+from ...node_tree.graph import Graph
+from ...node_tree.json_format import loads as load_graph_text
+from ...node_tree.text import excerpt
 
 DESCRIPTOR_PREFIXES = ("max_height:", "final_height:")
 KERNELS = ("gaussian", "thin_plate")

@@ -8,8 +8,7 @@ from __future__ import annotations
 
 import bpy
 import pytest
-
-import motionnet_addon
+from motionnet import motionnet_addon
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -29,8 +28,13 @@ def empty_file():
 
 
 def _splines():
-    from motionnet_addon.fcurves import as_stored
-    from node_tree.spline import CyclesModifier, Keyframe, Spline, with_recalculated_handles
+    from motionnet.motionnet_addon.nodes.fcurves import as_stored
+    from motionnet.node_tree.spline import (
+        CyclesModifier,
+        Keyframe,
+        Spline,
+        with_recalculated_handles,
+    )
 
     # computed handles as Blender computes them (it recalculates them on any edit)
     swing = with_recalculated_handles(Spline((
@@ -47,8 +51,8 @@ def _splines():
 def every_kind_graph():
     """A graph with every node kind, a nested group, exposed parameters and odd numbers
     (0.1 is not a float32: it survives only if Blender keeps doubles)."""
-    from node_tree.graph import Graph, Group
-    from node_tree.kinds import KINDS
+    from motionnet.node_tree.graph import Graph, Group
+    from motionnet.node_tree.kinds import KINDS
 
     swing, flat = _splines()
     g = Graph(name="every kind", description="all node kinds once")

@@ -8,9 +8,8 @@ from pathlib import Path
 
 import bpy
 import pytest
-
-from motionnet_addon import mocap
-from motionnet_addon.errors import blender_error_text
+from motionnet.motionnet_addon.errors import blender_error_text
+from motionnet.motionnet_addon.mocap import retarget as mocap
 
 TINY = """HIERARCHY
 ROOT Hips
@@ -142,9 +141,9 @@ def test_the_operator_reports_the_line_and_leaves_the_tree(scene_with_tree, tmp_
 
 @pytest.fixture
 def scene_with_tree(empty_file):
-    from motionnet_addon.convert import graph_to_tree
-    from motionnet_addon.ops_character import add_humanoid
-    from node_tree.json_format import load
+    from motionnet.motionnet_addon.character.operators import add_humanoid
+    from motionnet.motionnet_addon.nodes.convert import graph_to_tree
+    from motionnet.node_tree.json_format import load
 
     add_humanoid(bpy.context, new_scene=False)
     tree = graph_to_tree(load(Path(__file__).resolve().parents[2] / "controllers"

@@ -19,7 +19,7 @@ SEARCH_SPEC = ROOT / "controllers" / "search_demo_spec.json"
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "motionnet_addon", *args], cwd=ROOT,
+    return subprocess.run([sys.executable, "-m", "motionnet", *args], cwd=ROOT,
                           capture_output=True, text=True, timeout=180)
 
 

@@ -6,12 +6,12 @@ import bpy
 import mujoco
 import numpy as np
 import pytest
-
-from motionnet_addon import armature, character_io
-from motionnet_addon.ops_character import add_humanoid
-from physics.humanoid import default_humanoid
-from physics.rotation import matrix_angle
-from physics.simulation import Simulation
+from motionnet.motionnet_addon.character import armature
+from motionnet.motionnet_addon.character.operators import add_humanoid
+from motionnet.physics import character_json
+from motionnet.physics.humanoid import default_humanoid
+from motionnet.physics.rotation import matrix_angle
+from motionnet.physics.simulation import Simulation
 
 ANGLE_TOLERANCE = 1e-4  # rad
 POSITION_TOLERANCE = 1e-5  # m
@@ -29,7 +29,7 @@ def test_humanoid_armature_has_a_bone_and_a_proxy_per_body(empty_file):
     proxies = [o for o in scene.objects if o.parent == obj]
     assert len(proxies) == sum(len(b.geoms) for b in character.bodies)
     assert all(p.parent_type == "BONE" for p in proxies)
-    assert character_io.loads(obj.motionnet.character_json) == character
+    assert character_json.loads(obj.motionnet.character_json) == character
     assert scene.motionnet.character == obj
     # the character is in front of the camera: its pelvis projects inside the frame
     from bpy_extras.object_utils import world_to_camera_view
@@ -99,7 +99,7 @@ def test_mjcf_import_creates_the_matching_armature(empty_file):
     before = set(bpy.data.objects)
     assert bpy.ops.motionnet.import_mjcf(filepath=str(path)) == {"FINISHED"}
     obj = bpy.context.scene.motionnet.character
-    from physics.mjcf_import import import_mjcf
+    from motionnet.physics.mjcf_import import import_mjcf
 
     character = import_mjcf(path).character
     assert sorted(b.name for b in obj.data.bones) == sorted(b.name for b in character.bodies)

@@ -8,19 +8,18 @@ import sys
 from pathlib import Path
 
 import pytest
-
-from motionnet_addon.cli import PushSpec
+from motionnet.motionnet_addon.cli.main import PushSpec
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_shipped_controllers_are_what_the_builder_makes():
-    from controllers.build import CONTROLLERS
-    from node_tree.json_format import dumps
+    from motionnet.controllers.build import CONTROLLERS
+    from motionnet.node_tree.json_format import dumps
 
     for name, build in CONTROLLERS.items():
         assert (ROOT / "controllers" / f"{name}.json").read_text() == dumps(build()), \
-            f"controllers/{name}.json is stale: run python -m controllers.build"
+            f"controllers/{name}.json is stale: run python -m motionnet.controllers.build"
 
 
 def test_push_specs_parse_and_bad_ones_say_the_form():
@@ -48,7 +47,7 @@ def test_push_specs_refuse_numbers_that_would_never_push(text, part):
 
 def test_take_then_export(tmp_path):
     take = subprocess.run(
-        [sys.executable, "-m", "motionnet_addon", "take", "controllers/standing.json",
+        [sys.executable, "-m", "motionnet", "take", "controllers/standing.json",
          "--seconds", "1", "--push", "torso:60,0,0@0.5+0.2", "--out", str(tmp_path)],
         cwd=ROOT, capture_output=True, text=True)
     assert take.returncode == 0, take.stderr[-2000:]
@@ -57,10 +56,10 @@ def test_take_then_export(tmp_path):
     assert blend.is_file() and (tmp_path / "take.json").is_file()
     exported = tmp_path / "exported.json"
     export = subprocess.run(
-        [sys.executable, "-m", "motionnet_addon", "export", str(blend), "--out", str(exported)],
+        [sys.executable, "-m", "motionnet", "export", str(blend), "--out", str(exported)],
         cwd=ROOT, capture_output=True, text=True)
     assert export.returncode == 0, export.stderr[-2000:]
-    from node_tree.json_format import load
+    from motionnet.node_tree.json_format import load
 
     assert load(exported) == load(ROOT / "controllers" / "standing.json")
 
@@ -71,9 +70,8 @@ def test_demo_walks_pushed_only_backward_and_the_camera_follows(empty_file):
     the render camera keeps the walker framed."""
     import bpy
     from bpy_extras.object_utils import world_to_camera_view
-
-    from motionnet_addon import cli
-    from motionnet_addon.scene_setup import follow_character
+    from motionnet.motionnet_addon.character.scene_setup import follow_character
+    from motionnet.motionnet_addon.cli import main as cli
 
     assert cli.BEST_CONTROLLER.name == "walk.json"
     assert cli.DEMO_PUSHES and all(p.force[0] < 0 and p.force[1:] == (0.0, 0.0)
@@ -98,12 +96,12 @@ def test_demo_walks_pushed_only_backward_and_the_camera_follows(empty_file):
 
 
 def test_the_two_search_command_lines_are_one():
-    """`python -m motionnet_addon search` and `python -m physics.search` take the same
+    """`python -m motionnet search` and `python -m motionnet.physics.search` take the same
     arguments with the same checks (physics/search/cli.py); only the add-on draws --plot."""
     import argparse
 
-    from motionnet_addon import cli
-    from physics.search import cli as search_cli
+    from motionnet.motionnet_addon.cli import main as cli
+    from motionnet.physics.search import cli as search_cli
 
     def options(parser: argparse.ArgumentParser) -> dict[str, tuple]:
         return {a.dest: (tuple(a.option_strings), a.type and a.type.__name__, a.help)

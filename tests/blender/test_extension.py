@@ -49,7 +49,7 @@ INSTALL_AND_RUN = textwrap.dedent("""
     NAME = "bl_ext.user_default.motionnet"
     result["enabled"] = NAME in bpy.context.preferences.addons
     import bl_ext.user_default.motionnet as package
-    from bl_ext.user_default.motionnet.motionnet_addon import warmup
+    from bl_ext.user_default.motionnet.motionnet_addon.simulation import warmup
 
     result["package_dir"] = package.__path__[0]
     result["warmup_running"] = warmup.STATE.running  # compiling in another process
@@ -79,7 +79,7 @@ INSTALL_AND_RUN = textwrap.dedent("""
         return total
 
     result["jit_squares"] = squares(10)  # compiled by the bundled llvmlite
-    from bl_ext.user_default.motionnet.motionnet_addon import plots
+    from bl_ext.user_default.motionnet.motionnet_addon.ui import plots
 
     png = plots.save_png(plots.line_plot({"z": ([0.0, 1.0, 2.0], [0.9, 0.8, 0.9])},
                                          title="pelvis", x_label="t", y_label="z"),
@@ -95,6 +95,26 @@ INSTALL_AND_RUN = textwrap.dedent("""
     character = scene.motionnet.character
     result["pelvis_z"] = (character.matrix_world @ character.pose.bones["pelvis"].head).z
     result["export"] = sorted(bpy.ops.motionnet.export_controller(filepath=sys.argv[3]))
+
+    # a two-worker search from the installed package: the workers load it under its name
+    from bl_ext.user_default.motionnet.physics.search.job import SearchJob
+    from bl_ext.user_default.motionnet.physics.search.spec import load_spec
+
+    spec = load_spec(package.__path__[0] + "/controllers/search_demo_spec.json")
+    searched = SearchJob(spec, sys.argv[3] + "_search", workers=2, budget=4).run()
+    result["search_rollouts"] = len(searched.records)
+    result["search_module"] = type(searched.records[0]).__module__
+
+    # nothing of the extension under any name but its own
+    import os
+
+    folder = os.path.realpath(package.__path__[0]) + os.sep
+    ours = [name for name, module in list(sys.modules.items())
+            if os.path.realpath(getattr(module, "__file__", None) or "/").startswith(folder)
+            and "/.local/" not in (getattr(module, "__file__", None) or "")]
+    result["modules_outside_package"] = sorted(name for name in ours if name != NAME
+                                               and not name.startswith(NAME + "."))
+    result["modules_inside_package"] = len(ours)
     controller = package.__path__[0] + "/controllers/standing.json"
     result["import"] = sorted(bpy.ops.motionnet.import_controller(filepath=controller))
 
@@ -210,6 +230,9 @@ def test_linux_zip_installs_enables_simulates_and_writes_only_its_user_folder(tm
     assert "t =   1.00 s" in result["status"] and "standing" in result["status"], result["status"]
     assert result["pelvis_z"] > 0.7  # standing after a second, its pose written to the bones
     assert result["export"] == ["FINISHED"] and result["import"] == ["FINISHED"]
+    assert result["search_rollouts"] == 4
+    assert result["search_module"].startswith("bl_ext.user_default.motionnet.physics.search.")
+    assert result["modules_outside_package"] == [] and result["modules_inside_package"] > 100
     shipped = json.loads((ROOT / "controllers" / "standing.json").read_text())
     # the exported nodes are the shipped ones, plus where the import placed them in the editor
     nodes = [{k: v for k, v in node.items() if k != "location"}
@@ -259,7 +282,7 @@ def test_without_opencv_plots_raise_a_typed_error_naming_the_fix():
     code = textwrap.dedent("""
         import sys
         sys.modules["cv2"] = None  # as in a Blender without OpenCV: import cv2 fails
-        from motionnet_addon import plots
+        from motionnet.motionnet_addon.ui import plots
         try:
             plots.line_plot({"z": ([0.0, 1.0], [0.0, 1.0])}, title="t", x_label="x",
                             y_label="y")
@@ -278,7 +301,7 @@ def test_without_opencv_plots_raise_a_typed_error_naming_the_fix():
 def test_the_opencv_install_hint_names_each_familys_pinned_opencv():
     """The hint of plots.py and the Kinect panel names the OpenCV whose wheels fit Blender's
     numpy: the one each family pins."""
-    from motionnet_addon import _deps
+    from motionnet.motionnet_addon import loader as _deps
 
     for line in build_extension.families():
         versions = build_extension.pins(line.python)

@@ -5,13 +5,13 @@ from __future__ import annotations
 import bpy
 import numpy as np
 import pytest
-
-from motionnet_addon import fcurves, nodes
-from motionnet_addon.convert import graph_to_tree, tree_to_graph
-from motionnet_addon.errors import ConversionError
-from node_tree.graph import Graph
-from node_tree.kinds import step_at
-from node_tree.spline import (
+from motionnet.motionnet_addon.errors import ConversionError
+from motionnet.motionnet_addon.nodes import fcurves
+from motionnet.motionnet_addon.nodes import tree as nodes
+from motionnet.motionnet_addon.nodes.convert import graph_to_tree, tree_to_graph
+from motionnet.node_tree.graph import Graph
+from motionnet.node_tree.kinds import step_at
+from motionnet.node_tree.spline import (
     CYCLE_MODES,
     HANDLE_TYPES,
     INTERPOLATIONS,
@@ -155,7 +155,7 @@ def test_curves_animate_the_characters_custom_properties(tree):
 def _ticks_error(tree, name: str, fps: float, seconds: float = 10.0) -> float:
     """Largest |engine - FCurve.evaluate(t * fps)| over the 60 Hz ticks of a run, through
     tree -> Graph -> Network as the simulation evaluates it."""
-    from node_tree.network import compile_graph
+    from motionnet.node_tree.network import compile_graph
 
     network = compile_graph(tree_to_graph(tree, fps=fps))
     curves = fcurves.node_fcurves(tree, tree.nodes[name].curve_name)

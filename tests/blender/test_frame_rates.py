@@ -15,14 +15,14 @@ import bpy
 import mujoco
 import numpy as np
 import pytest
-
-from motionnet_addon import cli, fcurves
-from motionnet_addon.fcurves import scene_fps
-from motionnet_addon.ops_character import add_humanoid
-from motionnet_addon.ops_io import import_controller
-from motionnet_addon.runner import SimulationRunner
-from motionnet_addon.takes import TakeBaker
-from node_tree.json_format import load
+from motionnet.motionnet_addon.character.operators import add_humanoid
+from motionnet.motionnet_addon.cli import main as cli
+from motionnet.motionnet_addon.io.operators import import_controller
+from motionnet.motionnet_addon.nodes import fcurves
+from motionnet.motionnet_addon.nodes.fcurves import scene_fps
+from motionnet.motionnet_addon.simulation.runner import SimulationRunner
+from motionnet.motionnet_addon.takes.bake import TakeBaker
+from motionnet.node_tree.json_format import load
 
 from .conftest import pop_frame_rates
 

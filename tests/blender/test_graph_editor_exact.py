@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import bpy
 import numpy as np
-
-from motionnet_addon import fcurves
-from motionnet_addon.convert import graph_to_tree, tree_to_graph
-from motionnet_addon.errors import ConversionError
-from node_tree.graph import Graph
-from node_tree.network import compile_graph
+from motionnet.motionnet_addon.errors import ConversionError
+from motionnet.motionnet_addon.nodes import fcurves
+from motionnet.motionnet_addon.nodes.convert import graph_to_tree, tree_to_graph
+from motionnet.node_tree.graph import Graph
+from motionnet.node_tree.network import compile_graph
 
 SEED = 16
 RATES = (24, 25, 30, 60)

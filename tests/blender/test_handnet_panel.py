@@ -14,9 +14,9 @@ from pathlib import Path
 import bpy
 import numpy as np
 import pytest
-
-from motionnet_addon import handnet_panel, ops_handnet, ops_simulation
-from motionnet_addon.handnet_view import (
+from motionnet.motionnet_addon.handnet import operators as ops_handnet
+from motionnet.motionnet_addon.handnet import panels as handnet_panel
+from motionnet.motionnet_addon.handnet.view import (
     CAMERA_OBJECT,
     CUBE_OBJECT,
     HAND_ATTRIBUTE,
@@ -24,6 +24,7 @@ from motionnet_addon.handnet_view import (
     hand_vertices,
     mesh_arrays,
 )
+from motionnet.motionnet_addon.simulation import operators as ops_simulation
 
 ROOT = Path(__file__).resolve().parents[2]
 REALDATA = ROOT.parent / "shared" / "realdata"
@@ -58,13 +59,13 @@ def settings(empty_file, sr305):
 
 
 def first_frame(folder: Path):
-    from handnet.sources import PngFolderSource
+    from motionnet.handnet.sources import PngFolderSource
 
     return PngFolderSource.sr305(folder).read()
 
 
 def palm_point(frame) -> tuple[float, float, float]:
-    from handnet.preprocess import pick_point
+    from motionnet.handnet.preprocess import pick_point
 
     return tuple(float(c) for c in pick_point(frame, *PALM))
 
@@ -72,12 +73,12 @@ def palm_point(frame) -> tuple[float, float, float]:
 @pytest.fixture(scope="module")
 def tiny_model(tmp_path_factory, shadow_hand) -> Path:
     """A 256-20-5 gesture model for 16 x 16 images, trained a few epochs (for Live)."""
-    from handnet.features import Features
-    from handnet.gesture import GestureModel
-    from handnet.mlp import TwoLayerPerceptron
-    from handnet.preprocess import PreprocessConfig
-    from handnet.synthetic_dataset import SyntheticSettings, synthetic_dataset
-    from handnet.training import TrainingConfig, train
+    from motionnet.handnet.features import Features
+    from motionnet.handnet.gesture import GestureModel
+    from motionnet.handnet.mlp import TwoLayerPerceptron
+    from motionnet.handnet.preprocess import PreprocessConfig
+    from motionnet.handnet.synthetic_dataset import SyntheticSettings, synthetic_dataset
+    from motionnet.handnet.training import TrainingConfig, train
 
     data = synthetic_dataset(SyntheticSettings(str(shadow_hand), rays=48), 40, classes=5,
                              seed=11, config=PreprocessConfig(image_size=16))
@@ -90,7 +91,7 @@ def tiny_model(tmp_path_factory, shadow_hand) -> Path:
 
 
 def test_a_depth_frame_becomes_a_mesh(settings, sr305):
-    from handnet.mesh import depth_mesh
+    from motionnet.handnet.mesh import depth_mesh
 
     assert bpy.ops.motionnet.grab_depth_frame() == {"FINISHED"}
     obj = bpy.data.objects[MESH_OBJECT]
@@ -161,7 +162,7 @@ def test_the_click_ray_hits_the_hand(settings, sr305):
 
 
 def test_record_writes_labelled_frames(settings, sr305, tmp_path):
-    from handnet.sources import PngFolderSource
+    from motionnet.handnet.sources import PngFolderSource
 
     settings.record_folder = str(tmp_path / "rec")
     settings.label = 0.3
@@ -178,10 +179,10 @@ def test_record_writes_labelled_frames(settings, sr305, tmp_path):
 
 
 def test_generate_and_train_through_the_operators(empty_file, shadow_hand, tmp_path):
-    from handnet.dataset import Dataset
-    from handnet.gesture import GestureModel
-    from handnet.preprocess import PreprocessConfig
-    from handnet.synthetic_dataset import SyntheticSettings, synthetic_dataset
+    from motionnet.handnet.dataset import Dataset
+    from motionnet.handnet.gesture import GestureModel
+    from motionnet.handnet.preprocess import PreprocessConfig
+    from motionnet.handnet.synthetic_dataset import SyntheticSettings, synthetic_dataset
 
     settings = empty_file.motionnet_handnet
     settings.model_dir, settings.rays = str(shadow_hand), 48
@@ -215,10 +216,10 @@ def test_generate_and_train_through_the_operators(empty_file, shadow_hand, tmp_p
 
 def test_cancel_leaves_no_half_written_model(empty_file, shadow_hand, tmp_path):
     """The session the Train operator drives, in its thread, stopped by the Cancel operator."""
-    from handnet.preprocess import PreprocessConfig
-    from handnet.synthetic_dataset import SyntheticSettings, synthetic_dataset
-    from handnet.training import TrainingConfig
-    from motionnet_addon.handnet_session import NetworkParams, TrainingSession
+    from motionnet.handnet.preprocess import PreprocessConfig
+    from motionnet.handnet.synthetic_dataset import SyntheticSettings, synthetic_dataset
+    from motionnet.handnet.training import TrainingConfig
+    from motionnet.motionnet_addon.handnet.session import NetworkParams, TrainingSession
 
     data = synthetic_dataset(SyntheticSettings(str(shadow_hand), rays=48), 24, 5, 1,
                              PreprocessConfig(image_size=16))
@@ -246,7 +247,7 @@ def test_cancel_leaves_no_half_written_model(empty_file, shadow_hand, tmp_path):
 
 
 def hand_drives_knee():
-    from node_tree.graph import Graph
+    from motionnet.node_tree.graph import Graph
 
     g = Graph(name="hand bends the knee")
     g.add("hand", "Feedback", channel="hand_progress")
@@ -260,11 +261,11 @@ def hand_drives_knee():
 
 
 def test_live_feeds_the_channel_of_a_running_simulation(settings, sr305, tiny_model):
-    from handnet.gesture import GestureModel
-    from handnet.live import LivePredictor
-    from handnet.preprocess import CaptureVolume
-    from motionnet_addon.runner import SimulationRunner
-    from physics.humanoid import default_humanoid
+    from motionnet.handnet.gesture import GestureModel
+    from motionnet.handnet.live import LivePredictor
+    from motionnet.handnet.preprocess import CaptureVolume
+    from motionnet.motionnet_addon.simulation.runner import SimulationRunner
+    from motionnet.physics.humanoid import default_humanoid
 
     frame = first_frame(sr305)
     palm = palm_point(frame)
@@ -362,9 +363,9 @@ def test_without_opencv_the_panel_and_operators_say_so():
         import sys
         sys.modules["cv2"] = None  # as in a Blender without OpenCV: import cv2 fails
         import bpy
-        import motionnet_addon
+        from motionnet import motionnet_addon
         motionnet_addon.register()
-        from motionnet_addon import handnet_panel
+        from motionnet.motionnet_addon.handnet import panels as handnet_panel
         settings = bpy.context.scene.motionnet_handnet
         try:
             bpy.ops.motionnet.grab_depth_frame()
@@ -380,7 +381,7 @@ def test_without_opencv_the_panel_and_operators_say_so():
         panel = type("P", (), {"layout": Layout()})()
         handnet_panel.MOTIONNET_PT_handnet.draw(panel, bpy.context)
         print("PANEL:", " ".join(log))
-        print("LOADED:", sorted(m for m in sys.modules if m.startswith("handnet")))
+        print("LOADED:", sorted(m for m in sys.modules if m.startswith("motionnet.handnet")))
     """)
     result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
                             text=True, timeout=120)

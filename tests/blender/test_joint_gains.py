@@ -10,11 +10,10 @@ from pathlib import Path
 import bpy
 import numpy as np
 import pytest
-
-from motionnet_addon import joint_gains
-from motionnet_addon.ops_character import add_humanoid
-from motionnet_addon.ops_io import import_controller
-from motionnet_addon.runner import SimulationRunner
+from motionnet.motionnet_addon.character import joint_gains
+from motionnet.motionnet_addon.character.operators import add_humanoid
+from motionnet.motionnet_addon.io.operators import import_controller
+from motionnet.motionnet_addon.simulation.runner import SimulationRunner
 
 STANDING = Path(__file__).resolve().parents[2] / "controllers" / "standing.json"
 
@@ -116,15 +115,15 @@ def test_edits_are_saved_with_the_file_and_reset_restores(character, tmp_path):
 
 
 def test_another_character_gets_its_own_defaults(character):
-    from motionnet_addon import character_io
-    from physics.humanoid import default_humanoid
+    from motionnet.physics import character_json
+    from motionnet.physics.humanoid import default_humanoid
 
     character.motionnet_joint_gains["torso"].kp = 1.0
     bigger = default_humanoid(height=2.0)
-    character.motionnet.character_json = character_io.dumps(bigger)
+    character.motionnet.character_json = character_json.dumps(bigger)
     assert bpy.ops.motionnet.joint_gains_sync() == {"FINISHED"}
     assert bpy.ops.motionnet.joint_gains_reset() == {"FINISHED"}
-    assert character.motionnet.character_json == character_io.dumps(bigger)
+    assert character.motionnet.character_json == character_json.dumps(bigger)
     assert joint_gains.defaults(character)["torso"][0] == bigger.body("torso").joint.kp
 
 
@@ -159,7 +158,7 @@ class _Layout:
 
 
 def test_the_panel_draws_the_list_and_the_active_joint(character):
-    from motionnet_addon.panels import MOTIONNET_PT_joint_gains
+    from motionnet.motionnet_addon.simulation.panels import MOTIONNET_PT_joint_gains
 
     character.motionnet_joint_gains_index = 2
     log: list = []

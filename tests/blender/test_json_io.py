@@ -8,10 +8,9 @@ import json
 import bpy
 import numpy as np
 import pytest
-
-from motionnet_addon import fcurves
-from motionnet_addon.convert import graph_to_tree, tree_to_graph
-from motionnet_addon.ops_character import add_humanoid
+from motionnet.motionnet_addon.character.operators import add_humanoid
+from motionnet.motionnet_addon.nodes import fcurves
+from motionnet.motionnet_addon.nodes.convert import graph_to_tree, tree_to_graph
 
 
 def _datablocks() -> dict[str, list[str]]:
@@ -67,9 +66,9 @@ BAD_FILES = {
 
 @pytest.mark.parametrize("case", sorted(BAD_FILES))
 def test_a_bad_file_is_reported_and_leaves_the_scene_as_it_was(empty_file, tmp_path, case):
-    from node_tree.graph import Graph
-    from node_tree.json_format import dumps
-    from node_tree.spline import Keyframe, Spline
+    from motionnet.node_tree.graph import Graph
+    from motionnet.node_tree.json_format import dumps
+    from motionnet.node_tree.spline import Keyframe, Spline
 
     add_humanoid(bpy.context, new_scene=False)
     graph = Graph()
@@ -135,9 +134,9 @@ def test_round_trip_keeps_node_locations_exactly(empty_file, every_kind_graph, t
 
 
 def test_a_file_without_locations_is_laid_out_by_depth(empty_file, tmp_path):
-    from motionnet_addon.convert import LAYOUT_DX, LAYOUT_DY
-    from node_tree.graph import Graph
-    from node_tree.json_format import dumps
+    from motionnet.motionnet_addon.nodes.convert import LAYOUT_DX, LAYOUT_DY
+    from motionnet.node_tree.graph import Graph
+    from motionnet.node_tree.json_format import dumps
 
     graph = Graph()
     graph.add("a", "Constant", value=0.5)
@@ -188,7 +187,7 @@ def _layout_of(tree) -> dict:
 def _framed_tree():
     """An animator's layout: frame 'inputs' (a, b) inside frame 'network' (sum, limit, one
     reroute), sum -> limit through two reroutes, limit fanned out to two outputs by one."""
-    from node_tree.graph import Graph
+    from motionnet.node_tree.graph import Graph
 
     graph = Graph(name="framed")
     graph.add("a", "Constant", value=0.5)
@@ -236,9 +235,9 @@ def _framed_tree():
 
 
 def test_frames_and_reroutes_survive_export_and_import(empty_file, tmp_path):
-    from motionnet_addon.nodes import check_tree
-    from node_tree.json_format import normalised
-    from node_tree.network import compile_graph
+    from motionnet.motionnet_addon.nodes.tree import check_tree
+    from motionnet.node_tree.json_format import normalised
+    from motionnet.node_tree.network import compile_graph
 
     tree, graph = _framed_tree()
     before = _layout_of(tree)
@@ -342,7 +341,7 @@ CURVES = {  # node: [(frames, values, interpolation, extrapolation, cycles)], fr
 
 
 def _keyed_24_fps_tree(scene):
-    from node_tree.graph import Graph
+    from motionnet.node_tree.graph import Graph
 
     scene.render.fps, scene.render.fps_base = FPS, 1.0
     graph = Graph(name="keyed at 24 fps")
@@ -376,7 +375,7 @@ def _keyed_24_fps_tree(scene):
 
 def _engine_values(graph) -> dict[str, np.ndarray]:
     """Each node's value at every tick, evaluated as the simulation does (columns: curves)."""
-    from node_tree.network import compile_graph
+    from motionnet.node_tree.network import compile_graph
 
     network = compile_graph(graph)
     values: dict[str, list] = {name: [] for name in CURVES}
@@ -393,7 +392,7 @@ def test_an_exported_24_fps_tree_evaluates_headless_as_the_graph_editor(empty_fi
     """Exported from a 24 fps scene and read back without Blender (what the command line and
     the search's workers do), every curve equals `FCurve.evaluate(t * 24)` at every tick, to
     the bit; the same file without its frame rates (evaluated in seconds) does not."""
-    from node_tree.json_format import load, loads
+    from motionnet.node_tree.json_format import load, loads
 
     tree = _keyed_24_fps_tree(empty_file)
     empty_file.motionnet.tree = tree

@@ -8,14 +8,13 @@ import math
 import bpy
 import numpy as np
 import pytest
-
-from motionnet_addon import cli
-from motionnet_addon.fcurves import scene_fps
-from motionnet_addon.ops_character import add_humanoid
-from motionnet_addon.ops_io import import_controller
-from motionnet_addon.ops_simulation import key_push
-from motionnet_addon.runner import PushError, SimulationRunner
-from physics.simulation import Push
+from motionnet.motionnet_addon.character.operators import add_humanoid
+from motionnet.motionnet_addon.cli import main as cli
+from motionnet.motionnet_addon.io.operators import import_controller
+from motionnet.motionnet_addon.nodes.fcurves import scene_fps
+from motionnet.motionnet_addon.simulation.operators import key_push
+from motionnet.motionnet_addon.simulation.runner import PushError, SimulationRunner
+from motionnet.physics.simulation import Push
 
 STANDING = "controllers/standing.json"
 FPS = 30

@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import bpy
 import pytest
-
-from motionnet_addon import list_ops, mocap
-from motionnet_addon.ops_character import add_humanoid
+from motionnet.motionnet_addon.character.operators import add_humanoid
+from motionnet.motionnet_addon.mocap import retarget as mocap
+from motionnet.motionnet_addon.ui import list_ops
 
 
 @pytest.fixture
@@ -115,7 +115,7 @@ def test_an_unknown_list_is_named_with_the_known_ones(empty_file):
 
 
 def test_node_lists_keep_their_sockets_and_tree_check(empty_file):
-    from motionnet_addon.nodes import TREE_IDNAME, node_idname
+    from motionnet.motionnet_addon.nodes.tree import TREE_IDNAME, node_idname
 
     tree = bpy.data.node_groups.new("group", TREE_IDNAME)
     node = tree.nodes.new(node_idname("GroupInput"))

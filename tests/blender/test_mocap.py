@@ -11,14 +11,14 @@ import bpy
 import numpy as np
 import pytest
 from mathutils import Matrix, Vector
-
-from motionnet_addon import mocap, ops_mocap
-from motionnet_addon.convert import graph_to_tree, tree_to_graph
-from motionnet_addon.ops_character import add_humanoid
-from motionnet_addon.runner import SimulationRunner
-from node_tree.json_format import load
-from physics.humanoid import default_humanoid
-from physics.rotation import quat_from_axis_angle
+from motionnet.motionnet_addon.character.operators import add_humanoid
+from motionnet.motionnet_addon.mocap import operators as ops_mocap
+from motionnet.motionnet_addon.mocap import retarget as mocap
+from motionnet.motionnet_addon.nodes.convert import graph_to_tree, tree_to_graph
+from motionnet.motionnet_addon.simulation.runner import SimulationRunner
+from motionnet.node_tree.json_format import load
+from motionnet.physics.humanoid import default_humanoid
+from motionnet.physics.rotation import quat_from_axis_angle
 
 ROOT = Path(__file__).resolve().parents[2]
 BVH = ROOT.parent / "shared" / "realdata" / "bvh" / "cmu_131_01_walk.bvh"

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from motionnet_addon.plots import line_plot, save_png, scatter_plot, show_image
+from motionnet.motionnet_addon.ui.plots import line_plot, save_png, scatter_plot, show_image
 
 
 def _ink(image: np.ndarray) -> np.ndarray:

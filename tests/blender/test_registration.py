@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import subprocess
 import sys
 import textwrap
@@ -9,11 +10,11 @@ from pathlib import Path
 
 import bpy
 import pytest
-
-import motionnet_addon
-from motionnet_addon import nodes, panels
-from motionnet_addon.convert import graph_to_tree
-from motionnet_addon.ops_character import add_humanoid
+from motionnet import motionnet_addon
+from motionnet.motionnet_addon import loader
+from motionnet.motionnet_addon.character.operators import add_humanoid
+from motionnet.motionnet_addon.nodes import tree as nodes
+from motionnet.motionnet_addon.nodes.convert import graph_to_tree
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -46,16 +47,16 @@ def test_enabling_imports_no_physics_and_compiles_in_another_process():
     loads the kernel that the other process put in the cache."""
     code = textwrap.dedent("""
         import sys
-        import motionnet_addon
+        from motionnet import motionnet_addon
         motionnet_addon.register()
         heavy = sorted(m for m in sys.modules
                        if m.split(".")[0] in ("mujoco", "numba", "llvmlite", "cv2", "dask"))
         print("heavy", heavy)
-        print("physics", sorted(m for m in sys.modules if m.startswith("physics.")))
-        from motionnet_addon import warmup
+        print("physics", sorted(m for m in sys.modules if m.startswith("motionnet.physics.")))
+        from motionnet.motionnet_addon.simulation import warmup
         print("running", warmup.STATE.running, warmup.STATE.process.pid)
         print("waited", warmup.wait(300), repr(warmup.STATE.error))
-        from physics import step_kernel
+        from motionnet.physics import step_kernel
         print("ready", step_kernel.ready(), warmup.STATE.background["how"],
               warmup.STATE.prepared.how)
         print("status", warmup.status())
@@ -64,8 +65,12 @@ def test_enabling_imports_no_physics_and_compiles_in_another_process():
                          check=True).stdout.splitlines()
     assert "heavy []" in out
     # the light pure modules the glue imports at its top (numpy and the standard library only)
-    assert "physics ['physics.errors', 'physics.kernel_cache', 'physics.rotation', " \
-        "'physics.search', 'physics.search.job']" in out, out
+    # the light pure modules the glue imports at its top (numpy and the standard library only),
+    # none of those that load through loader.load
+    loaded = ast.literal_eval(next(line for line in out if line.startswith("physics "))[8:])
+    assert {"motionnet.physics.errors", "motionnet.physics.kernel_cache",
+            "motionnet.physics.search.job"} <= set(loaded)
+    assert not {f"motionnet.{name}" for name in loader.HEAVY_MODULES} & set(loaded), loaded
     assert any(line.startswith("running True") for line in out)
     assert "waited True ''" in out
     ready = next(line for line in out if line.startswith("ready")).split()
@@ -76,24 +81,33 @@ def test_enabling_imports_no_physics_and_compiles_in_another_process():
 
 def test_works_as_an_extension_package(tmp_path):
     """Inside Blender the repository root is the package bl_ext.<repo>.motionnet: the add-on
-    must import its siblings from there, and register through the root __init__."""
+    and its pure siblings load under it, and nothing else of it lands in sys.modules (no
+    top-level node_tree, physics, robot or handnet to clash with another add-on's)."""
     (tmp_path / "bl_ext_test").mkdir()
     (tmp_path / "bl_ext_test" / "__init__.py").write_text("")
     (tmp_path / "bl_ext_test" / "motionnet").symlink_to(ROOT)
     code = textwrap.dedent("""
         import os, sys
+        from pathlib import Path
         assert not any(os.path.isdir(os.path.join(p, "node_tree")) for p in sys.path if p)
         import importlib
         extension = importlib.import_module("bl_ext_test.motionnet")
         extension.register()
         import bpy
-        import node_tree
+        root = Path(extension.__file__).resolve().parent
         addon = sys.modules["bl_ext_test.motionnet.motionnet_addon"]
-        print(addon._deps.extension_package(), node_tree.__file__)
+        node_tree = sys.modules["bl_ext_test.motionnet.node_tree"]
+        print(addon.loader.extension_package(), node_tree.__file__)
         bpy.ops.motionnet.add_humanoid(new_scene=False)
         extension.unregister()
         extension.register()
         print("ok", len(bpy.context.scene.motionnet.character.data.bones))
+        def of_root(module):
+            path = Path(getattr(module, "__file__", None) or "/").resolve()
+            return root in path.parents and not path.relative_to(root).parts[0].startswith(".")
+        ours = [name for name, module in list(sys.modules.items()) if of_root(module)]
+        print("outside", sorted(name for name in ours if not name.startswith("bl_ext_test.")))
+        print("inside", len(ours))
     """)
     result = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
                             text=True)
@@ -103,8 +117,10 @@ def test_works_as_an_extension_package(tmp_path):
     lines = result.stdout.splitlines()
     package, node_tree_file = next(line for line in lines if line.startswith("bl_ext")).split()
     assert package == "bl_ext_test.motionnet"
-    assert Path(node_tree_file) == ROOT / "node_tree" / "__init__.py"
-    assert lines[-1] == "ok 15"
+    assert Path(node_tree_file).resolve() == ROOT / "node_tree" / "__init__.py"
+    assert "ok 15" in lines
+    assert "outside []" in lines, lines
+    assert int(next(line for line in lines if line.startswith("inside")).split()[1]) > 100
 
 
 class FakeLayout:
@@ -164,14 +180,20 @@ def test_every_node_draws(drawn_scene):
 
 
 def test_every_viewport_panel_draws(drawn_scene):
-    for cls in panels.classes:
+    from motionnet.motionnet_addon.character import panels as character_panels
+    from motionnet.motionnet_addon.nodes import panels as node_panels
+    from motionnet.motionnet_addon.simulation import panels as simulation_panels
+    from motionnet.motionnet_addon.takes import panels as take_panels
+
+    for cls in (*character_panels.classes, *node_panels.classes, *simulation_panels.classes,
+                *take_panels.classes):
         if issubclass(cls, bpy.types.Panel) and cls.bl_space_type == "VIEW_3D":
             panel = type("P", (), {"layout": FakeLayout([])})()
             cls.draw(panel, bpy.context)
 
 
 def test_errors_and_values_draw_on_the_node(drawn_scene):
-    from motionnet_addon import live
+    from motionnet.motionnet_addon.nodes import live
 
     tree = drawn_scene.motionnet.tree
     node = tree.nodes["gain"]

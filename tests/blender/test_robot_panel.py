@@ -14,15 +14,14 @@ import bpy
 import numpy as np
 import pytest
 from mathutils import Matrix
-
-from motionnet_addon import ops_robot
-from motionnet_addon.armature import PoseWriter, character_of, rest_frames
-from motionnet_addon.ops_character import add_humanoid
-from motionnet_addon.robot_panel import joint_map_of
-from motionnet_addon.robot_session import PoseReader, RobotSession
-from physics.rotation import quat_to_matrix, rotation_about
-from robot.joint_map import AXES
-from robot.messages import FLAG_ESTOP
+from motionnet.motionnet_addon.character.armature import PoseWriter, character_of, rest_frames
+from motionnet.motionnet_addon.character.operators import add_humanoid
+from motionnet.motionnet_addon.robot import operators as ops_robot
+from motionnet.motionnet_addon.robot.panels import joint_map_of
+from motionnet.motionnet_addon.robot.session import PoseReader, RobotSession
+from motionnet.physics.rotation import quat_to_matrix, rotation_about
+from motionnet.robot.joint_map import AXES
+from motionnet.robot.messages import FLAG_ESTOP
 
 FRAMES = 30
 # (joint, amplitude in ticks): a hinge of each sense, a universal joint, a ball joint
@@ -182,7 +181,7 @@ def test_a_bad_joint_map_file_changes_nothing_and_is_reported(humanoid, tmp_path
 def test_live_pose_reads_the_simulated_joint_angles(humanoid):
     """The pose the simulation writes, read back through the joint map: hinge and universal
     goals are MuJoCo's joint angles in ticks; ball joints recompose to MuJoCo's rotation."""
-    from physics.simulation import Simulation
+    from motionnet.physics.simulation import Simulation
 
     character = character_of(humanoid)
     sim = Simulation(character)
@@ -413,8 +412,8 @@ def _drawing():
 
 
 def test_footsteps_walk_around_a_box_like_the_planner(course):
-    from robot.grid import OccupancyGrid
-    from robot.planner import plan_footsteps
+    from motionnet.robot.grid import OccupancyGrid
+    from motionnet.robot.planner import plan_footsteps
 
     settings = course.motionnet_robot
     assert bpy.ops.motionnet.plan_footsteps() == {"FINISHED"}
@@ -497,7 +496,7 @@ class _Layout:
 
 
 def test_robot_panels_draw(humanoid):
-    from motionnet_addon import robot_panel
+    from motionnet.motionnet_addon.robot import panels as robot_panel
 
     log: list = []
     for cls in robot_panel.classes:

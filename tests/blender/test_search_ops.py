@@ -20,16 +20,15 @@ from pathlib import Path
 import bpy
 import numpy as np
 import pytest
-
-from motionnet_addon import _deps, exact
-from motionnet_addon.convert import tree_to_graph
-from motionnet_addon.ops_character import add_humanoid
-from motionnet_addon.ops_io import import_controller
-from motionnet_addon.ops_search import PLOT_IMAGE, SearchJob
-from node_tree.json_format import load
-from node_tree.parameters import read_parameter
-from physics.search import Archive, ParameterisedController, load_spec
-from physics.search.executors import dask_available, local_executor
+from motionnet.motionnet_addon.character.operators import add_humanoid
+from motionnet.motionnet_addon.io.operators import import_controller
+from motionnet.motionnet_addon.nodes.convert import tree_to_graph
+from motionnet.motionnet_addon.search.operators import PLOT_IMAGE, SearchJob
+from motionnet.motionnet_addon.ui import exact
+from motionnet.node_tree.json_format import load
+from motionnet.node_tree.parameters import read_parameter
+from motionnet.physics.search import Archive, ParameterisedController, load_spec
+from motionnet.physics.search.executors import dask_available, local_executor
 
 ROOT = Path(__file__).resolve().parents[2]
 CONTROLLERS = ROOT / "controllers"
@@ -219,16 +218,17 @@ def test_play_writes_the_rbf_parameters_into_a_copy_and_bakes(reference, empty_f
 
 
 def test_workers_import_physics_and_never_bpy() -> None:
-    """The pool SearchJob starts (site_dir: the extension root) finds the pure packages there."""
-    with local_executor(1, site_dir=_deps.EXTENSION_ROOT) as executor:
+    """The pool SearchJob starts loads the pure packages under this process's package."""
+    with local_executor(1) as executor:
         has_bpy = executor.submit(eval, "'bpy' in __import__('sys').modules").result()
-        physics = executor.submit(eval, "__import__('physics.search.rollout').__file__").result()
+        rollout = executor.submit(eval, "__import__('motionnet.physics.search.rollout', "
+                                  "fromlist=['run']).__file__").result()
     assert has_bpy is False
-    assert Path(physics) == ROOT / "physics" / "__init__.py"
+    assert Path(rollout).resolve() == ROOT / "physics" / "search" / "rollout.py"
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "motionnet_addon", *args], cwd=ROOT,
+    return subprocess.run([sys.executable, "-m", "motionnet", *args], cwd=ROOT,
                           capture_output=True, text=True, timeout=180,
                           env=os.environ | {"PYTHONPATH": str(ROOT)})
 
@@ -257,7 +257,7 @@ def test_cli_search_resumes_with_progress_lines_plot_and_summary(reference, spec
 
 def test_cli_play_bakes_a_take_and_prints_what_it_achieved(reference, spec_file,
                                                           tmp_path) -> None:
-    from physics.search.rollout import RolloutTask, run_rollout
+    from motionnet.physics.search.rollout import RolloutTask, run_rollout
 
     run = _cli("play", reference["parameterised"], "--objective", "0.09", "--seconds", "2.5",
                "--out", str(tmp_path))
@@ -275,7 +275,7 @@ def test_cli_play_bakes_a_take_and_prints_what_it_achieved(reference, spec_file,
 
 
 def test_progress_line_is_rewritten_on_a_terminal() -> None:
-    from physics.search.cli import ProgressLine
+    from motionnet.physics.search.cli import ProgressLine
 
     master, slave = pty.openpty()
     try:
@@ -315,7 +315,7 @@ def test_a_scheduler_on_another_machine_waits_for_online_access(spec_file, empty
     """Blender's rule: with online access off (as here) the search refuses a remote scheduler
     before contacting it, and writes nothing; a scheduler on this machine needs no permission
     (the Dask test above)."""
-    from motionnet_addon import online
+    from motionnet.motionnet_addon.ui import online
 
     assert bpy.app.online_access is False
     folder = tmp_path / "remote"

@@ -5,14 +5,14 @@ from __future__ import annotations
 import bpy
 import numpy as np
 import pytest
-
-from motionnet_addon import live, ops_simulation
-from motionnet_addon.convert import graph_to_tree
-from motionnet_addon.ops_character import add_humanoid
-from motionnet_addon.runner import SimulationRunner
-from motionnet_addon.takes import TakeBaker
-from node_tree.graph import Graph
-from node_tree.json_format import load
+from motionnet.motionnet_addon.character.operators import add_humanoid
+from motionnet.motionnet_addon.nodes import live
+from motionnet.motionnet_addon.nodes.convert import graph_to_tree
+from motionnet.motionnet_addon.simulation import operators as ops_simulation
+from motionnet.motionnet_addon.simulation.runner import SimulationRunner
+from motionnet.motionnet_addon.takes.bake import TakeBaker
+from motionnet.node_tree.graph import Graph
+from motionnet.node_tree.json_format import load
 
 STANDING = "controllers/standing.json"
 
@@ -65,7 +65,7 @@ def test_a_diverging_simulation_stops_with_a_report(scene):
 
 
 def test_a_network_error_while_running_stops_with_a_report():
-    from physics.humanoid import default_humanoid
+    from motionnet.physics.humanoid import default_humanoid
 
     graph = Graph()  # loads and compiles; its period is below the resolution of any tick time
     graph.add("stance", "StepFunction", keys=((0.0, 1.0), (5e-324, 0.0)), periodic=True)
@@ -169,7 +169,7 @@ def test_modal_steps_on_timer_pauses_on_space_and_cancel_restores_the_pose(scene
     """Background Blender sends no events: the modal handler is fed them by hand."""
     from types import MethodType, SimpleNamespace
 
-    from motionnet_addon.armature import PoseBackup
+    from motionnet.motionnet_addon.character.armature import PoseBackup
 
     operator_class = ops_simulation.MOTIONNET_OT_simulate
     character = scene.motionnet.character

@@ -11,8 +11,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 import pytest
-
-from node_tree.spline import (
+from motionnet.node_tree.spline import (
     CYCLE_MODES,
     HANDLE_TYPES,
     INTERPOLATIONS,
@@ -34,7 +33,7 @@ HANDLE_TOLERANCE = 1e-6
 @pytest.fixture(scope="module")
 def channelbag():
     """A channelbag of a fresh layered action (Blender 5.0 has no `Action.fcurves`)."""
-    from motionnet_addon.fcurves import ensure_channelbag_for_slot
+    from motionnet.motionnet_addon.nodes.fcurves import ensure_channelbag_for_slot
 
     action = bpy.data.actions.new("spline_vs_fcurve")
     slot = action.slots.new("OBJECT", "spline_test")

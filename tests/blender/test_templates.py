@@ -9,11 +9,10 @@ from pathlib import Path
 
 import bpy
 import pytest
-
-from motionnet_addon import ops_templates
-from motionnet_addon.convert import graph_to_tree, tree_to_graph
-from node_tree.json_format import load
-from node_tree.network import compile_graph
+from motionnet.motionnet_addon.nodes import templates as ops_templates
+from motionnet.motionnet_addon.nodes.convert import graph_to_tree, tree_to_graph
+from motionnet.node_tree.json_format import load
+from motionnet.node_tree.network import compile_graph
 
 ROOT = Path(__file__).resolve().parents[2]
 CONTROLLERS = ROOT / "controllers"
@@ -33,7 +32,7 @@ def _datablocks() -> dict[str, list[str]]:
 
 
 def _graph():
-    from node_tree.graph import Graph
+    from motionnet.node_tree.graph import Graph
 
     g = Graph(name="lean", description="leans with the speed")
     g.add("gain", "Constant", value=0.3)
@@ -78,7 +77,7 @@ def test_a_file_dropped_in_the_folder_appears_and_changes_are_read(saved):
     assert ops_templates.templates_in(saved) == []
     saved.mkdir()
     path = saved / "jump.json"
-    from node_tree.json_format import save
+    from motionnet.node_tree.json_format import save
 
     save(_graph(), path)
     (saved / "spec.json").write_text('{"version": 1, "controller": "jump.json"}')
@@ -108,7 +107,7 @@ def test_a_shipped_controller_loads_as_the_scene_controller(empty_file):
 
 @pytest.mark.parametrize("case", ["not json", "unknown kind", "bad group", "missing"])
 def test_a_bad_template_is_reported_and_changes_nothing(empty_file, saved, case):
-    from node_tree.json_format import dumps
+    from motionnet.node_tree.json_format import dumps
 
     saved.mkdir()
     empty_file.motionnet.tree = graph_to_tree(_graph())
@@ -207,7 +206,7 @@ def test_an_unrunnable_tree_is_not_saved(empty_file, saved):
 
 
 def test_a_group_tree_saves_as_a_group_template_and_never_contains_itself(empty_file):
-    from motionnet_addon.convert import insert_group
+    from motionnet.motionnet_addon.nodes.convert import insert_group
 
     tree = graph_to_tree(_graph())
     template = ops_templates.group_from_selection(tree_to_graph(tree), ["times", "limit"],
@@ -220,7 +219,7 @@ def test_a_group_tree_saves_as_a_group_template_and_never_contains_itself(empty_
     # added inside its own group tree, the same network becomes a new group, not a loop
     inner = insert_group(group_tree, again, "lean part")
     assert inner.group_tree != group_tree and inner.group_tree.group_name == "lean part 2"
-    from node_tree.graph import inline_groups
+    from motionnet.node_tree.graph import inline_groups
 
     flat = inline_groups(tree_to_graph(tree))  # no group contains itself (else: too deep)
     assert not any(n.kind == "Group" for n in flat.nodes)

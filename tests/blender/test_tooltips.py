@@ -9,8 +9,7 @@ hidden ones (filter_glob) are not ours to describe.
 from __future__ import annotations
 
 import bpy
-
-import motionnet_addon
+from motionnet import motionnet_addon
 
 # the ones issue 16 names: these, at least, must be described
 NAMED = {

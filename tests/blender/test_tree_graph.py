@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import bpy
 import pytest
-
-from motionnet_addon import nodes
-from motionnet_addon.convert import graph_to_tree, tree_to_graph
-from node_tree.graph import Graph
-from node_tree.json_format import normalised
-from node_tree.kinds import KINDS
+from motionnet.motionnet_addon.nodes import tree as nodes
+from motionnet.motionnet_addon.nodes.convert import graph_to_tree, tree_to_graph
+from motionnet.node_tree.graph import Graph
+from motionnet.node_tree.json_format import normalised
+from motionnet.node_tree.kinds import KINDS
 
 
 def test_node_classes_come_from_the_declarations():
@@ -89,7 +88,7 @@ def test_a_step_into_a_vector_input_is_an_invalid_link(empty_file):
 
 
 def test_duplicated_trajectory_gets_its_own_curves(empty_file, every_kind_graph):
-    from motionnet_addon import fcurves
+    from motionnet.motionnet_addon.nodes import fcurves
 
     tree = graph_to_tree(every_kind_graph, fps=60.0)
     original = tree.nodes["swing"]
@@ -124,7 +123,7 @@ def test_a_trajectory_becomes_a_vector_and_back(empty_file):
 
 
 def test_one_output_linked_twice_into_add_keeps_both_links(empty_file):
-    from node_tree.network import compile_graph
+    from motionnet.node_tree.network import compile_graph
 
     graph = Graph()
     graph.add("x", "Constant", value=0.25)
@@ -142,7 +141,7 @@ def test_one_output_linked_twice_into_add_keeps_both_links(empty_file):
 
 
 def test_step_keys_on_one_float32_frame_are_an_error_naming_node_and_key(empty_file):
-    from motionnet_addon.errors import ConversionError
+    from motionnet.motionnet_addon.errors import ConversionError
 
     graph = Graph()
     graph.add("beat", "StepFunction", keys=((0.0, 1.0), (0.5, 0.0), (0.5 + 1e-9, 1.0)),
@@ -168,10 +167,10 @@ def test_a_group_with_the_same_keys_is_reused_whatever_frame_rate_they_carry(emp
     is the same network as the group tree already in this 24 fps file: reused, not copied."""
     import dataclasses
 
-    from motionnet_addon.convert import insert_group
-    from node_tree.graph import Group
-    from node_tree.kinds import StepKeys
-    from node_tree.spline import Keyframe, Spline
+    from motionnet.motionnet_addon.nodes.convert import insert_group
+    from motionnet.node_tree.graph import Group
+    from motionnet.node_tree.kinds import StepKeys
+    from motionnet.node_tree.spline import Keyframe, Spline
 
     empty_file.render.fps = 24
     inner = Graph()

@@ -46,14 +46,14 @@ def shadow_hand_dir() -> Path:
 
 @pytest.fixture(scope="session")
 def hand(shadow_hand_dir):
-    from handnet.shadow_hand import ShadowHand
+    from motionnet.handnet.shadow_hand import ShadowHand
 
     return ShadowHand(shadow_hand_dir)
 
 
 @pytest.fixture(scope="session")
 def camera(hand):
-    from handnet.synthetic import SyntheticDepthCamera
+    from motionnet.handnet.synthetic import SyntheticDepthCamera
 
     return SyntheticDepthCamera(hand, rays=48)
 
@@ -61,8 +61,8 @@ def camera(hand):
 @pytest.fixture(scope="session")
 def small_dataset(shadow_hand_dir):
     """400 synthetic 16 x 16 images, 5 classes: enough to see learning, quick to make."""
-    from handnet.preprocess import PreprocessConfig
-    from handnet.synthetic_dataset import SyntheticSettings, synthetic_dataset
+    from motionnet.handnet.preprocess import PreprocessConfig
+    from motionnet.handnet.synthetic_dataset import SyntheticSettings, synthetic_dataset
 
     settings = SyntheticSettings(str(shadow_hand_dir), rays=48)
     return synthetic_dataset(settings, 400, classes=5, seed=7,
@@ -71,7 +71,7 @@ def small_dataset(shadow_hand_dir):
 
 @pytest.fixture(scope="session")
 def small_split(small_dataset):
-    from handnet.features import Features
+    from motionnet.handnet.features import Features
 
     train, test = small_dataset.subset(np.arange(320)), small_dataset.subset(np.arange(320, 400))
     features = Features("depth", 16)

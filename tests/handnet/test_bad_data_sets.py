@@ -10,12 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from handnet.dataset import FORMAT as DATASET_FORMAT
-from handnet.dataset import Dataset
-from handnet.errors import DatasetFormatError, ModelFormatError
-from handnet.mlp import FORMAT as MLP_FORMAT
-from handnet.mlp import TwoLayerPerceptron
+from motionnet.handnet.dataset import FORMAT as DATASET_FORMAT
+from motionnet.handnet.dataset import Dataset
+from motionnet.handnet.errors import DatasetFormatError, ModelFormatError
+from motionnet.handnet.mlp import FORMAT as MLP_FORMAT
+from motionnet.handnet.mlp import TwoLayerPerceptron
 
 
 def dataset_arrays() -> dict:

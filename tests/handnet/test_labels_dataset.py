@@ -8,10 +8,9 @@ import json
 import cv2
 import numpy as np
 import pytest
-
-from handnet.dataset import Dataset, read_thesis_images, write_thesis_images
-from handnet.errors import DatasetFormatError
-from handnet.labels import (
+from motionnet.handnet.dataset import Dataset, read_thesis_images, write_thesis_images
+from motionnet.handnet.errors import DatasetFormatError
+from motionnet.handnet.labels import (
     ExtremePostures,
     class_centers,
     decode_progress,

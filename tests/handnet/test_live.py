@@ -7,15 +7,14 @@ import math
 
 import numpy as np
 import pytest
-
-from handnet.errors import ModelShapeError
-from handnet.features import Features
-from handnet.gesture import GestureModel
-from handnet.live import LivePredictor, LowPassFilter
-from handnet.mlp import TwoLayerPerceptron
-from handnet.preprocess import CaptureVolume, PreprocessConfig
-from handnet.synthetic import SyntheticSource
-from handnet.training import TrainingConfig, train
+from motionnet.handnet.errors import ModelShapeError
+from motionnet.handnet.features import Features
+from motionnet.handnet.gesture import GestureModel
+from motionnet.handnet.live import LivePredictor, LowPassFilter
+from motionnet.handnet.mlp import TwoLayerPerceptron
+from motionnet.handnet.preprocess import CaptureVolume, PreprocessConfig
+from motionnet.handnet.synthetic import SyntheticSource
+from motionnet.handnet.training import TrainingConfig, train
 
 
 @pytest.fixture(scope="module")

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-
-from handnet.mlp import TwoLayerPerceptron
-from handnet.plots import (
+from motionnet.handnet.mlp import TwoLayerPerceptron
+from motionnet.handnet.plots import (
     TEST_COLOUR,
     TRAIN_COLOUR,
     convergence_plot,
@@ -16,7 +15,7 @@ from handnet.plots import (
     weight_evolution,
     weight_image,
 )
-from handnet.training import TrainingConfig, train
+from motionnet.handnet.training import TrainingConfig, train
 
 
 def count_colour(image: np.ndarray, colour: tuple[int, int, int]) -> int:

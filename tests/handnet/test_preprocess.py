@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from handnet.camera import DepthFrame, Intrinsics
-from handnet.errors import SegmentationError
-from handnet.preprocess import (
+from motionnet.handnet.camera import DepthFrame, Intrinsics
+from motionnet.handnet.errors import SegmentationError
+from motionnet.handnet.preprocess import (
     CaptureVolume,
     PreprocessConfig,
     bilateral,
@@ -124,7 +123,7 @@ def test_output_size_is_configurable() -> None:
 
 
 def test_depth_mesh_joins_neighbours_but_not_across_silhouettes() -> None:
-    from handnet.mesh import CUBE_EDGES, depth_mesh, volume_corners
+    from motionnet.handnet.mesh import CUBE_EDGES, depth_mesh, volume_corners
 
     frame = box_scene(speck=False)
     vertices, faces = depth_mesh(frame, step=4)

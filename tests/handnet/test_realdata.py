@@ -10,10 +10,14 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-
-from handnet.dataset import Dataset, build_dataset, read_thesis_images, write_thesis_images
-from handnet.preprocess import follow, locate_hand, preprocess, volume_at_click
-from handnet.sources import PngFolderSource
+from motionnet.handnet.dataset import (
+    Dataset,
+    build_dataset,
+    read_thesis_images,
+    write_thesis_images,
+)
+from motionnet.handnet.preprocess import follow, locate_hand, preprocess, volume_at_click
+from motionnet.handnet.sources import PngFolderSource
 
 
 def stem_of(frame) -> str:

@@ -6,10 +6,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
-
-from handnet.camera import DepthFrame, Intrinsics
-from handnet.errors import CameraUnavailableError, DepthFormatError, DepthSourceError
-from handnet.sources import (
+from motionnet.handnet.camera import DepthFrame, Intrinsics
+from motionnet.handnet.errors import CameraUnavailableError, DepthFormatError, DepthSourceError
+from motionnet.handnet.sources import (
     SR305_UNIT_M,
     PngFolderSource,
     Recorder,

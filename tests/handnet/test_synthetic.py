@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from handnet.camera import Intrinsics
-from handnet.errors import HandModelError
-from handnet.preprocess import CaptureVolume, preprocess, segment
-from handnet.shadow_hand import ShadowHand
-from handnet.synthetic import SensorNoise, SyntheticDepthCamera, SyntheticSource
-from handnet.synthetic_dataset import SyntheticSettings, synthetic_dataset
+from motionnet.handnet.camera import Intrinsics
+from motionnet.handnet.errors import HandModelError
+from motionnet.handnet.preprocess import CaptureVolume, preprocess, segment
+from motionnet.handnet.shadow_hand import ShadowHand
+from motionnet.handnet.synthetic import SensorNoise, SyntheticDepthCamera, SyntheticSource
+from motionnet.handnet.synthetic_dataset import SyntheticSettings, synthetic_dataset
 
 
 @pytest.fixture(scope="module")

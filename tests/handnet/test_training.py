@@ -7,13 +7,12 @@ import json
 
 import numpy as np
 import pytest
-
-from handnet.delta_rule import DenseBlocks, ModalBlocks, per_pattern_learner
-from handnet.errors import ModelFormatError, ModelShapeError, TrainingError
-from handnet.features import Features
-from handnet.mlp import TwoLayerPerceptron, sigmoid
-from handnet.perlin import perlin_noise, perlin_weights
-from handnet.training import Trainer, TrainingConfig, rmse, train
+from motionnet.handnet.delta_rule import DenseBlocks, ModalBlocks, per_pattern_learner
+from motionnet.handnet.errors import ModelFormatError, ModelShapeError, TrainingError
+from motionnet.handnet.features import Features
+from motionnet.handnet.mlp import TwoLayerPerceptron, sigmoid
+from motionnet.handnet.perlin import perlin_noise, perlin_weights
+from motionnet.handnet.training import Trainer, TrainingConfig, rmse, train
 
 
 def literal_delta_rule(network, inputs, targets, config):

@@ -21,7 +21,7 @@ def realdata(*parts: str) -> Path:
 
 @pytest.fixture
 def emulator():
-    from robot.emulator import RobotEmulator
+    from motionnet.robot.emulator import RobotEmulator
 
     with RobotEmulator() as robot:
         yield robot

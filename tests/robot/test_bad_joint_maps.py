@@ -8,9 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from robot.errors import JointMapError
-from robot.joint_map import JointMap, JointSpec
+from motionnet.robot.errors import JointMapError
+from motionnet.robot.joint_map import JointMap, JointSpec
 
 
 def map_text(**change) -> str:

@@ -8,16 +8,19 @@ import struct
 import time
 
 import pytest
-
-from robot import dynamixel as dx
-from robot.crc import CRC16_TABLE, crc16_dynamixel
-from robot.dynamixel_bus import DynamixelBoard, DynamixelBus, DynamixelError
-from robot.dynamixel_emulator import DynamixelBusEmulator, DynamixelPtyEmulator, EmulatedServo
-from robot.emulator import default_joint_map
-from robot.errors import ProtocolError
-from robot.link import open_link
-from robot.messages import Posture
-from robot.realtime import RealTimeModule
+from motionnet.robot import dynamixel as dx
+from motionnet.robot.crc import CRC16_TABLE, crc16_dynamixel
+from motionnet.robot.dynamixel_bus import DynamixelBoard, DynamixelBus, DynamixelError
+from motionnet.robot.dynamixel_emulator import (
+    DynamixelBusEmulator,
+    DynamixelPtyEmulator,
+    EmulatedServo,
+)
+from motionnet.robot.emulator import default_joint_map
+from motionnet.robot.errors import ProtocolError
+from motionnet.robot.link import open_link
+from motionnet.robot.messages import Posture
+from motionnet.robot.realtime import RealTimeModule
 
 from .conftest import realdata
 

@@ -8,9 +8,8 @@ from __future__ import annotations
 import struct
 
 import pytest
-
-from robot import dynamixel as dx
-from robot.dynamixel_emulator import (
+from motionnet.robot import dynamixel as dx
+from motionnet.robot.dynamixel_emulator import (
     TABLE_SIZE,
     DynamixelBusEmulator,
     DynamixelModelError,

@@ -8,10 +8,9 @@ import pytest
 import serial
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from robot.errors import ProtocolError
-from robot.framing import FrameDecoder, FrameEncoder, decode_frame, encode_frame
-from robot.messages import (
+from motionnet.robot.errors import ProtocolError
+from motionnet.robot.framing import FrameDecoder, FrameEncoder, decode_frame, encode_frame
+from motionnet.robot.messages import (
     POSTURE,
     ROBOT_KINDS,
     UI_KINDS,

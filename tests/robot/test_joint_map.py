@@ -7,9 +7,8 @@ import math
 
 import numpy as np
 import pytest
-
-from robot.errors import JointMapError
-from robot.joint_map import JointMap, JointSpec
+from motionnet.robot.errors import JointMapError
+from motionnet.robot.joint_map import JointMap, JointSpec
 
 
 def two_joints() -> JointMap:

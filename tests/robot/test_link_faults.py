@@ -11,12 +11,11 @@ from collections import Counter
 
 import numpy as np
 import pytest
-
-from robot.client import RobotClient
-from robot.emulator import RobotEmulator, default_joint_map
-from robot.errors import JointMapError, LinkError, PostureError
-from robot.messages import FLAG_ESTOP
-from robot.relay import RelayServer
+from motionnet.robot.client import RobotClient
+from motionnet.robot.emulator import RobotEmulator, default_joint_map
+from motionnet.robot.errors import JointMapError, LinkError, PostureError
+from motionnet.robot.messages import FLAG_ESTOP
+from motionnet.robot.relay import RelayServer
 
 JOINTS = default_joint_map()
 

@@ -6,13 +6,12 @@ import math
 
 import numpy as np
 import pytest
-
-from robot.astar import astar
-from robot.errors import PlanningError
-from robot.footsteps import FootstepLimits, generate_footsteps, relative, violations
-from robot.funnel import channel, path_length, straighten
-from robot.grid import OccupancyGrid, euclidean_distance_transform
-from robot.planner import plan_footsteps
+from motionnet.robot.astar import astar
+from motionnet.robot.errors import PlanningError
+from motionnet.robot.footsteps import FootstepLimits, generate_footsteps, relative, violations
+from motionnet.robot.funnel import channel, path_length, straighten
+from motionnet.robot.grid import OccupancyGrid, euclidean_distance_transform
+from motionnet.robot.planner import plan_footsteps
 
 from .conftest import realdata
 

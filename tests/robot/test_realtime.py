@@ -6,8 +6,7 @@ import math
 
 import numpy as np
 import pytest
-
-from robot.messages import (
+from motionnet.robot.messages import (
     FLAG_CLAMPED,
     FLAG_ESTOP,
     FLAG_WATCHDOG,
@@ -17,8 +16,8 @@ from robot.messages import (
     Resume,
     Skip,
 )
-from robot.realtime import Interpolation, PostureRing, RealTimeModule, interpolation_steps
-from robot.servo_model import EmulatedBoard
+from motionnet.robot.realtime import Interpolation, PostureRing, RealTimeModule, interpolation_steps
+from motionnet.robot.servo_model import EmulatedBoard
 
 
 class RecordingBoard(EmulatedBoard):

@@ -7,12 +7,11 @@ import time
 
 import numpy as np
 import pytest
-
-from robot.client import RobotClient
-from robot.emulator import RobotEmulator, default_joint_map
-from robot.errors import SafetyError
-from robot.messages import FLAG_ESTOP, FLAG_WATCHDOG
-from robot.relay import RelayServer
+from motionnet.robot.client import RobotClient
+from motionnet.robot.emulator import RobotEmulator, default_joint_map
+from motionnet.robot.errors import SafetyError
+from motionnet.robot.messages import FLAG_ESTOP, FLAG_WATCHDOG
+from motionnet.robot.relay import RelayServer
 
 JOINTS = default_joint_map()
 

@@ -6,11 +6,16 @@ import math
 
 import numpy as np
 import pytest
-
-from robot.errors import ProtocolError
-from robot.footsteps import FootstepLimits, violations
-from robot.planner import grid_from_snapshot, plan_from_tracking
-from robot.tracking import Pose, TrackedObject, TrackingClient, TrackingServer, TrackingSnapshot
+from motionnet.robot.errors import ProtocolError
+from motionnet.robot.footsteps import FootstepLimits, violations
+from motionnet.robot.planner import grid_from_snapshot, plan_from_tracking
+from motionnet.robot.tracking import (
+    Pose,
+    TrackedObject,
+    TrackingClient,
+    TrackingServer,
+    TrackingSnapshot,
+)
 
 WALL = TrackedObject("wall", Pose.from_yaw(1.0, 0.0, 0.0), (0.1, 0.6, 0.5))
 CRATE = TrackedObject("crate", Pose.from_yaw(2.0, 0.8, math.radians(30)), (0.2, 0.2, 0.2))

@@ -1,0 +1,3 @@
+"""The headless command line, `python -m motionnet demo | take | export | search | play`."""
+
+MODULES = ()

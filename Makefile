@@ -28,7 +28,7 @@ demo: setup
 lint: setup
 	$(PY) -m ruff check .
 
-# mypy, strict on the pure packages (pyproject's [tool.mypy])
+# mypy on the whole package, every function typed (pyproject's [tool.mypy])
 typecheck: setup
 	$(PY) -m mypy
 
@@ -61,6 +61,7 @@ $(LINE_VENV)/.installed: pyproject.toml requirements.lock requirements-py311.loc
 	touch $@
 
 test-blender: $(LINE_VENV)/.installed
+	$(LINE_VENV)/bin/python tools/dev_link.py
 	$(LINE_VENV)/bin/python -m pytest -q -p no:cacheprovider $(TESTS)
 
 test-blender-all:

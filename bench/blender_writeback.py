@@ -14,8 +14,10 @@ from the zip alone into a fresh user folder (tools/extension_sandbox.py), each i
   include waiting for the background warm-up process to compile the kernel (`cold_warmup` says
   what it did);
 - `enable_s`: enabling the installed extension in a new process (imports, classes, starting the
-  warm-up), then `first_simulate_s`: Simulate to its first tick after the warm-up is done
-  (`warm_warmup` says it found the kernel in the cache); at most 1.
+  warm-up; at most ENABLE_LIMIT, 0.5 s), and `enable_modules_outside_package`: how many modules
+  of the extension's folder are in sys.modules under a name outside its package (must be 0);
+  then `first_simulate_s`: Simulate to its first tick after the warm-up is done (`warm_warmup`
+  says it found the kernel in the cache); at most 1.
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ WRITEBACK_TICKS = 300
 BAKE_FRAMES = 600
 BAKE_SHARE_LIMIT = 0.1
 FIRST_SIMULATE_LIMIT = 1.0
+ENABLE_LIMIT = 0.5
 WHEEL_CACHE = ROOT / "dist" / "wheel-cache"
 
 # argv: site folder, zip ("" when installed already); prints one RESULT line of JSON
@@ -66,6 +69,13 @@ FIRST_SIMULATE = textwrap.dedent("""
         began = time.perf_counter()
         addon_utils.enable(NAME, default_set=True)
         result["enable_s"] = time.perf_counter() - began
+        import os
+
+        folder = os.path.realpath(sys.modules[NAME].__path__[0]) + os.sep
+        result["outside"] = sorted(
+            name for name, module in list(sys.modules.items())
+            if os.path.realpath(getattr(module, "__file__", None) or "/").startswith(folder)
+            and name != NAME and not name.startswith(NAME + "."))
     from bl_ext.user_default.motionnet.motionnet_addon.simulation import warmup
 
     bpy.ops.motionnet.add_humanoid()
@@ -166,7 +176,9 @@ def first_simulate() -> dict[str, float | str]:
         if run["status"] != ["FINISHED"]:
             raise RuntimeError(f"Simulate did not finish: {run}")
     return {"first_simulate_cold_s": cold["first_simulate_s"], "cold_warmup": cold["warmup"],
-            "enable_s": warm["enable_s"], "first_simulate_s": warm["first_simulate_s"],
+            "enable_s": warm["enable_s"],
+            "enable_modules_outside_package": len(warm["outside"]),
+            "first_simulate_s": warm["first_simulate_s"],
             "warm_warmup": warm["warmup"]}
 
 
@@ -181,6 +193,10 @@ def main() -> None:
         motionnet_addon.unregister()
     for name, value in figures.items():
         print(f"{name}: {value:.4g}" if isinstance(value, float) else f"{name}: {value}")
+    if figures["enable_s"] > ENABLE_LIMIT:
+        sys.exit(f"enable_s {figures['enable_s']:.3f} is over {ENABLE_LIMIT}")
+    if figures["enable_modules_outside_package"]:
+        sys.exit("enabling put modules of the extension outside its package into sys.modules")
     if figures["bake_share"] >= BAKE_SHARE_LIMIT:
         sys.exit(f"bake_share {figures['bake_share']:.3f} is not under {BAKE_SHARE_LIMIT}")
     if figures["first_simulate_s"] > FIRST_SIMULATE_LIMIT:

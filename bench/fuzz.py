@@ -811,6 +811,7 @@ class BvhKind(Kind):
         import bpy
         from motionnet import motionnet_addon
         from motionnet.motionnet_addon.mocap import retarget as mocap
+        from motionnet.physics import mocap as pure_mocap
         from motionnet.physics.humanoid import default_humanoid
 
         # registered already when run inside tests/blender's session (its conftest registers)
@@ -818,7 +819,7 @@ class BvhKind(Kind):
         if not registered and not getattr(fuzzer, "_registered", False):
             motionnet_addon.register()
             fuzzer._registered = True
-        self.bpy, self.mocap = bpy, mocap
+        self.bpy, self.mocap, self.pure_mocap = bpy, mocap, pure_mocap
         text = BVH_FILE.read_text()
         head, motion = text.split("MOTION\n", 1)
         rows = motion.splitlines()
@@ -831,13 +832,13 @@ class BvhKind(Kind):
         self.character = default_humanoid()
         self.retarget_map = None
         clip, _ = mocap.import_bvh(bpy.context, base_path)
-        for _, mapping in mocap.PRESETS.values():
+        for _, mapping in pure_mocap.PRESETS.values():
             try:
-                mocap.check_map(mapping, clip, self.character)
+                pure_mocap.check_map(mapping, clip, self.character)
             except Exception:  # noqa: BLE001 - that preset does not fit this file
                 continue
             try:
-                self.mocap.retarget(clip, self.character, mapping,
+                pure_mocap.retarget(clip, self.character, mapping,
                                     [b for b in mapping.values() if b != "pelvis"])
             except Exception as error:  # noqa: BLE001 - then the fuzz imports only
                 print(f"bvh: retarget of the base clip fails ({error}); importing only",
@@ -928,7 +929,7 @@ class BvhKind(Kind):
             if self.retarget_map is not None:
                 ctx.stage = "retarget"
                 bodies = [b for b in self.retarget_map.values() if b != "pelvis"]
-                self.mocap.retarget(clip, self.character, self.retarget_map, bodies)
+                self.pure_mocap.retarget(clip, self.character, self.retarget_map, bodies)
         finally:
             if (len(bpy.data.objects), len(bpy.data.actions)) != (objects, actions):
                 ctx.outcome.left.append(

@@ -10,6 +10,7 @@ are what this builds.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from ..node_tree.graph import Graph
 from ..node_tree.json_format import save
@@ -21,7 +22,7 @@ FOLDER = Path(__file__).resolve().parent
 FPS = 60.0  # the rate of the scenes MotionNet makes: splines are stored as frames of it
 
 
-def spline_in_frames(keys: tuple[Keyframe, ...], **settings) -> Spline:
+def spline_in_frames(keys: tuple[Keyframe, ...], **settings: Any) -> Spline:
     """A spline whose keys are given in frames, with Blender's handles, in seconds.
 
     Blender keeps F-curves in float32 frames and computes auto handles there; building the
@@ -31,6 +32,8 @@ def spline_in_frames(keys: tuple[Keyframe, ...], **settings) -> Spline:
     spline = Spline(recalculate_handles(keys, **settings), **settings)
 
     def seconds(key: Keyframe) -> Keyframe:
+        if key.handle_left is None or key.handle_right is None:  # Keyframe fills them in
+            raise ValueError(f"spline_in_frames: the key at frame {key.time} has no handles")
         return Keyframe(key.time / FPS, key.value, key.interpolation,
                         (key.handle_left[0] / FPS, key.handle_left[1]),
                         (key.handle_right[0] / FPS, key.handle_right[1]),

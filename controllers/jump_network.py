@@ -24,6 +24,7 @@ import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from ..node_tree.graph import Graph
 from ..node_tree.json_format import save
@@ -75,7 +76,7 @@ class JumpParameters:
     settle_time: float = 0.8452  # s after landing before standing up
     rise_time: float = 1.5926  # s to blend from the landing posture to standing
 
-    def replace(self, **changes) -> JumpParameters:
+    def replace(self, **changes: Any) -> JumpParameters:
         return dataclasses.replace(self, **changes)
 
     def knots(self, part: str, standing: float = 0.0) -> Knots:

@@ -14,7 +14,7 @@ from ..node_tree.graph import Graph
 from ..physics.character import Character
 from ..physics.simulation import Simulation
 from ..physics.support import point_in_polygon
-from .walk_trials import walk_simulation
+from .walk_trials import network_controller, walk_simulation
 
 BALANCED_AFTER = 2.0  # s after landing: the COM must be over the support polygon then
 LANDED_FORCE_N = 1.0  # total foot force that ends the flight
@@ -73,7 +73,7 @@ def run_jump(graph: Graph, seconds: float = 5.0, character: Character | None = N
             break
         if not np.isnan(landing):
             if abs(sim.time - (landing + BALANCED_AFTER)) < 0.5 / sim.animation_hz:
-                polygon = sim.controller.controller.support.support_polygon()
+                polygon = network_controller(sim).controller.support.support_polygon()
                 balanced = len(polygon) >= 3 and point_in_polygon(sim.com_position()[:2],
                                                                    polygon)
             if sim.time >= landing + max(hold, BALANCED_AFTER) - 1e-9:

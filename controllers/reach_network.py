@@ -106,9 +106,10 @@ def build_reach_network(p: ReachParameters = ReachParameters()) -> Graph:
     return g
 
 
-def main() -> None:
+def main() -> int:
     save(build_reach_network(), REACH_JSON)
     print(f"wrote {REACH_JSON}")
+    return 0
 
 
 if __name__ == "__main__":

@@ -42,6 +42,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from ..node_tree.graph import Graph
 from ..node_tree.json_format import save
@@ -104,7 +105,7 @@ class WalkParameters:
     lean_per_speed: float = -0.0366  # rad per m/s
     duration_per_speed: float = -0.0006  # s per m/s (contact-timed steps only)
 
-    def replace(self, **changes) -> WalkParameters:
+    def replace(self, **changes: Any) -> WalkParameters:
         return dataclasses.replace(self, **changes)
 
 

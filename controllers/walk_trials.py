@@ -63,6 +63,15 @@ def walk_simulation(graph: Graph, character: Character | None = None,
     return sim
 
 
+def network_controller(sim: Simulation) -> NetworkController:
+    """The `NetworkController` driving `sim` (as `walk_simulation` sets up); a TypeError if
+    `sim` is driven by something else or by nothing."""
+    if not isinstance(sim.controller, NetworkController):
+        raise TypeError("expected a simulation driven by a NetworkController, got "
+                        f"{type(sim.controller).__name__}")
+    return sim.controller
+
+
 def run_walk(graph: Graph | None, seconds: float, character: Character | None = None,
              slope_rad: float = 0.0, push: tuple[float, tuple[float, float, float]] | None = None,
              until_distance: float | None = None, record: bool = False,
@@ -126,9 +135,9 @@ class _Clearance:
 
     def __init__(self, sim: Simulation) -> None:
         self.sim = sim
-        self.controller = sim.controller.controller
+        self.controller = network_controller(sim).controller
         self.heights: list[float] = []
-        self.stance = None
+        self.stance: str | None = None
         self.highest = 0.0
 
     def update(self) -> None:

@@ -8,5 +8,7 @@ Where things are, for the viewport and the "Kinect training" panel:
 - labels.py, dataset.py, synthetic_dataset.py: progress labels, data sets and their files.
 - mlp.py, training.py (Trainer: step / cancel, progress fraction), delta_rule.py, plots.py.
 - gesture.py, live.py: a trained model in one file; LivePredictor -> channel_values().
+- jobs.py: what the Kinect training panel drives: the depth feed, the data-set and training
+  jobs in the background, the live session routing predictions into a run's channels.
 Nothing is imported here, so importing the package stays cheap.
 """

@@ -12,6 +12,7 @@ from __future__ import annotations
 import atexit
 import importlib
 import sys
+from types import ModuleType
 
 import bpy
 
@@ -68,7 +69,7 @@ def unregister() -> None:
 _exit_hook = {"registered": False, "installed": False}
 
 
-def _unregister_at_exit_on_bpy_4(bpy) -> None:
+def _unregister_at_exit_on_bpy_4(bpy: ModuleType) -> None:
     """Work around an exit hang of Blender 4.5 as a Python module (pip's bpy 4.5.x; not 5.0,
     not the Blender application): bpy stops its audio thread only when the bpy module object is
     freed, and if anything still reaches it at interpreter exit (a registered class, a pending

@@ -35,7 +35,7 @@ class MotionNetPreferences(bpy.types.AddonPreferences):
         description="Add > MotionNet Humanoid makes a new scene (ground, light, camera, at the "
         "current scene's frame rate) instead of adding to the current one")
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         layout.prop(self, "cache_folder")
         layout.label(text=f"In use: {cache_folder()}")
@@ -45,7 +45,7 @@ class MotionNetPreferences(bpy.types.AddonPreferences):
         layout.prop(self, "new_scene")
 
 
-def preferences():
+def preferences() -> MotionNetPreferences | None:
     """The preferences, or None when the add-on is registered without being enabled (tests)."""
     addon = bpy.context.preferences.addons.get(_package())
     return None if addon is None else addon.preferences

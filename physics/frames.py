@@ -10,7 +10,8 @@ import math
 
 import numpy as np
 
-from .rotation import quat_x_axis, yaw_matrix, yaw_quat
+from .character import Character
+from .rotation import quat_to_matrix, quat_x_axis, yaw_matrix, yaw_quat
 
 
 def heading_angle(q: np.ndarray) -> float:
@@ -33,3 +34,18 @@ def heading_quat(q: np.ndarray) -> np.ndarray:
 def heading_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrix of the character frame (columns: forward, left, up in world)."""
     return yaw_matrix(heading_angle(q))
+
+
+def rest_frames(character: Character) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Body name -> (world position, world rotation) at the model pose (MuJoCo's qpos0): the
+    armature's rest pose, and what motion capture is retargeted against."""
+    frames: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for body in character.bodies:
+        local_p = np.asarray(body.pos, dtype=np.float64)
+        local_r = quat_to_matrix(body.quat, normalize=True)
+        if body.parent is None:
+            frames[body.name] = (local_p, local_r)
+        else:
+            parent_p, parent_r = frames[body.parent]
+            frames[body.name] = (parent_p + parent_r @ local_p, parent_r @ local_r)
+    return frames

@@ -41,11 +41,9 @@ NO_BPY = {
     "motionnet_addon.loader": "the package's location and names, for every feature",
     # the add-on's typed errors, raised by the glue and caught by its operators
     "motionnet_addon.errors": "the Blender layer's own error types",
-    # drive bpy data through the glue modules they import (armature, F-curves, node trees):
-    # the Blender side of a run, of a robot session and of the hand-net panels
+    # drives bpy data through the glue modules it imports (armature, F-curves, node trees):
+    # the Blender side of a run
     "motionnet_addon.simulation.runner": "steps a run of the scene's character and tree",
-    "motionnet_addon.robot.session": "reads the armature's pose for the robot link",
-    "motionnet_addon.handnet.session": "the hand-net panels' state between operators",
     # the values nodes draw while a run goes on, keyed by their tree's session_uid
     "motionnet_addon.nodes.live": "what each node shows during a run",
     # the place of every MotionNet panel (a mixin: a bpy.types.Panel base would be registered)

@@ -1,7 +1,8 @@
 """The search end to end with real worker processes and a real Dask cluster.
 
-The problem is the stand-in lift (controllers/search_demo.json) until the jump exists; runs
-are kept short (12 rollouts of 2.5 s) so the whole file stays around a minute on 2 cores.
+The problem is the small lift search (controllers/search_demo.json, rebuilt by
+controllers/build.py; the jump's search is bench/search_quality.py); runs are kept short (12
+rollouts of 2.5 s) so the whole file stays around a minute on 2 cores.
 """
 
 from __future__ import annotations

@@ -45,7 +45,7 @@ import pinned_requirements  # noqa: E402
 #   a platform (numba itself 3-4 MB). Without it nothing simulates.
 # - OpenCV (opencv-contrib-python-headless, cv2), 46-56 MB a platform: Blender does not ship it,
 #   and the add-on needs it for the PNG plots of the Search and Robot panels
-#   (motionnet_addon/plots.py) and for the Kinect Training panel (handnet), which would
+#   (motionnet_addon/ui/plots.py) and for the Kinect Training panel (handnet), which would
 #   otherwise fail in every plain Blender.
 NOT_BUNDLED = frozenset({"bpy", "numpy"})
 
@@ -135,7 +135,7 @@ def markers(platform: Platform, python: str) -> dict:
 # Platform tags a package may also use, after the platform's own (which pip prefers). OpenCV
 # has no macOS 11 wheel for arm64: 4.11 (Blender 4.5-5.0) starts at macOS 13, 5.1 (Blender 5.1+)
 # at macOS 15. The macOS zips bundle those, so on older macOS cv2 does not import and the plots
-# and the Kinect Training panel say so (motionnet_addon/_deps.py OPENCV_MACOS_FOR_NUMPY).
+# and the Kinect Training panel say so (motionnet_addon/loader.py OPENCV_MACOS_FOR_NUMPY).
 # numba 0.68 and llvmlite 0.50 have macOS 12+ arm64 wheels only, which the macOS zip bundles:
 # their libraries are built for macOS 12, so on macOS 11 (untested) numba, and with it physics/,
 # may fail to import.

@@ -15,7 +15,7 @@ import dataclasses
 import random
 
 from ..jump_network import JumpParameters, build_jump_network
-from ..jump_trials import run_jump
+from ..jump_trials import JumpTrial, run_jump
 
 STEPS = {"crouch_end": 0.05, "take_off": 0.03, "tuck": 0.05, "crouch_start": 0.05}
 FIXED = {"landing_force", "elbow"}
@@ -25,7 +25,7 @@ MIN_HEIGHT = 0.05  # m of COM rise, and s of flight, for a jump that is not a sh
 MIN_FLIGHT = 0.2
 
 
-def score(p: JumpParameters) -> tuple[float, object]:
+def score(p: JumpParameters) -> tuple[float, JumpTrial]:
     trial = run_jump(build_jump_network(p), seconds=12.0, hold=HOLD)
     if trial.landed_balanced and trial.height >= MIN_HEIGHT and trial.flight_time >= MIN_FLIGHT:
         return 2.0 + min(trial.distance, TARGET), trial
@@ -33,7 +33,7 @@ def score(p: JumpParameters) -> tuple[float, object]:
     return min(standing, HOLD) / HOLD + 0.2 * min(trial.distance, TARGET), trial
 
 
-def robust_score(p: JumpParameters, jitters: list[dict]) -> tuple[float, object]:
+def robust_score(p: JumpParameters, jitters: list[dict]) -> tuple[float, JumpTrial]:
     """The mean score of `p` and of `p` with each small jitter added: a jump that only works
     for exact numbers is worth little to an animator who edits them, or to the RBF search."""
     value, trial = score(p)

@@ -20,6 +20,7 @@ import argparse
 import dataclasses
 import random
 from multiprocessing import Pool
+from multiprocessing.pool import Pool as ProcessPool
 
 import numpy as np
 
@@ -54,7 +55,7 @@ def trial(job: tuple) -> tuple[bool, float]:
     return t.landed_balanced and not t.fell, t.distance
 
 
-def score(pool, p: JumpParameters, shipped_lean: float) -> tuple[float, list]:
+def score(pool: ProcessPool, p: JumpParameters, shipped_lean: float) -> tuple[float, list]:
     jobs = [(p, shipped_lean, None)]
     for k, lean in enumerate(LEANS):
         jobs += [(p, lean, None)] + [(p, lean, JITTER[k, j]) for j in range(JITTERS)]

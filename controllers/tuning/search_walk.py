@@ -15,8 +15,8 @@ at 15 m), minus a penalty while the median step width (left foot minus right foo
 is below `--min-width`, plus a bonus for each push and slope it survives. Raising
 `--min-width` a little at a time (0.02, 0.06, 0.1, ...) is how the time-periodic walk got from
 a crossed-feet gait to one with its feet apart. The best set is written to OUT.json after every
-improvement; put its values into `WalkParameters` and rerun `python -m
-controllers.walk_network` to ship it.
+improvement; put its values into `WalkParameters` and rerun
+`python -m motionnet.controllers.walk_network` to ship it.
 """
 
 from __future__ import annotations
@@ -26,11 +26,12 @@ import json
 import math
 import random
 from multiprocessing import Pool
+from typing import Any
 
 import numpy as np
 
 from ..walk_network import WalkParameters, build_walk_network
-from ..walk_trials import PUSH_SECONDS, walk_simulation
+from ..walk_trials import PUSH_SECONDS, network_controller, walk_simulation
 
 SCALARS = {"step_duration": 0.01, "lean": 0.015, "start_sway": 0.008, "swing_hip_out": 0.015,
            "sagittal_cd": 0.05, "sagittal_cv": 0.04, "coronal_cd": 0.05, "coronal_cv": 0.04,
@@ -44,7 +45,9 @@ TRIALS = ({"push": (7.0, (150.0, 0.0, 0.0))}, {"push": (7.15, (150.0, 0.0, 0.0))
 WIDTH_PENALTY = 60.0  # score per metre of median step width below the minimum
 TRIAL_BONUS = 4.0  # score per push or slope trial survived
 
-Vector = dict[str, object]
+# a parameter set as JSON holds it: a float per scalar, a list of [time, value] lists per
+# trajectory (Any: the two kinds share one dict, and `json.load` gives no types anyway)
+Vector = dict[str, Any]
 
 
 def to_vector(p: WalkParameters) -> Vector:
@@ -80,7 +83,7 @@ def trial(p: WalkParameters, seconds: float,
           ) -> tuple[float, bool, list[float]]:
     """Distance, whether it stayed up, and the signed step widths after 3 s."""
     sim = walk_simulation(build_walk_network(p), slope_rad=slope)
-    controller = sim.controller.controller
+    controller = network_controller(sim).controller
     start = sim.com_position()[0]
     last, widths = None, []
     for _ in range(int(seconds * sim.animation_hz)):

@@ -19,8 +19,8 @@ bench/walk_quality.py's trials:
 It starts from `WalkParameters()` (the shipped walk), or from a set written by an earlier run.
 
 Every trial's numbers go to the log (one JSON line per candidate). The best set is written to
-OUT.json after every improvement; put its values into `WalkParameters` and rerun `python -m
-controllers.walk_network` to ship it.
+OUT.json after every improvement; put its values into `WalkParameters` and rerun
+`python -m motionnet.controllers.walk_network` to ship it.
 """
 
 from __future__ import annotations
@@ -30,9 +30,12 @@ import json
 import math
 import random
 import time
+from typing import Any
 
 import numpy as np
 
+from ...node_tree.graph import Graph
+from ...physics.simulation import Simulation
 from ..walk_network import WalkParameters, build_walk_network, set_desired_velocity
 from ..walk_trials import run_walk, survives_push, walk_simulation
 from .search_walk import mutate
@@ -57,7 +60,9 @@ MOMENT_STEP = 0.1  # s
 SLOPES = (3.0, -3.0, 4.0, -4.0)  # degrees, walked until 10 m (at most 14 s)
 SLOPE_BONUS = 2.0
 
-Vector = dict[str, object]
+# a parameter set as JSON holds it: a float per scalar, a list of [time, value] lists per
+# trajectory (Any: the two kinds share one dict, and `json.load` gives no types anyway)
+Vector = dict[str, Any]
 
 
 def to_vector(p: WalkParameters) -> Vector:
@@ -78,7 +83,7 @@ def from_vector(vector: Vector, base: WalkParameters) -> WalkParameters:
     return base.replace(**changes)
 
 
-def speed_trial(graph, velocity: float):
+def speed_trial(graph: Graph, velocity: float) -> tuple[float | None, Simulation]:
     """(achieved speed over 5..10 s or None if it fell, the simulation at 10 s)."""
     sim = walk_simulation(set_desired_velocity(graph, velocity))
     first = run_walk(None, 5.0, sim=sim)
@@ -93,7 +98,7 @@ def evaluate(p: WalkParameters, min_speed: float) -> tuple[float, dict]:
     summary: dict = {}
     score = 0.0
     achieved = []
-    settled_sim = None
+    settled_sim: Simulation | None = None
     for velocity in SPEEDS:
         speed, sim = speed_trial(graph, velocity)
         summary[f"v{velocity}"] = None if speed is None else round(speed, 3)
@@ -109,9 +114,12 @@ def evaluate(p: WalkParameters, min_speed: float) -> tuple[float, dict]:
             else:
                 summary["score"] = score - 20.0
                 return score - 20.0, summary
-    if None not in achieved and all(b > a + 0.1 for a, b in zip(achieved, achieved[1:],
-                                                                 strict=False)):
+    speeds = [speed for speed in achieved if speed is not None]
+    if len(speeds) == len(achieved) and all(b > a + 0.1 for a, b in zip(speeds, speeds[1:],
+                                                                         strict=False)):
         score += 3.0
+    if settled_sim is None:  # set by the 1.0 m/s walk, which returns early if it fell
+        raise ValueError(f"SPEEDS must include 1.0 m/s, the walk the pushes start from: {SPEEDS}")
     moments = [settled_sim.snapshot()]
     for _ in range(MOMENTS - 1):
         if run_walk(None, MOMENT_STEP, sim=settled_sim).fell:

@@ -9,42 +9,35 @@ points along the limb, so its rest orientation differs from the body frame by a 
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import bmesh
 import bpy
 import numpy as np
 from mathutils import Matrix
 
 from ...physics import character_json
-from ...physics.character import Character
+from ...physics.character import Body, Character, Geom
+from ...physics.errors import ModelError
+from ...physics.frames import rest_frames
 from ...physics.rotation import matrix_to_quat, quat_to_matrix
 from ..errors import CharacterError
+from . import joint_gains
+
+if TYPE_CHECKING:  # it imports MuJoCo, which the add-on loads on first use (loader.load)
+    from ...physics.simulation import Simulation
 
 MIN_BONE_LENGTH = 0.03  # m: Blender removes zero-length bones; short ones are hard to pick
 PROXY_COLOURS = {"body": (0.8, 0.6, 0.45, 1.0), "foot": (0.3, 0.35, 0.5, 1.0)}
 
 
-# -- rest frames ----------------------------------------------------------------------------
-def rest_frames(character: Character) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Body name -> (world position, world rotation) at the model pose (MuJoCo's qpos0)."""
-    frames: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    for body in character.bodies:
-        local_p = np.asarray(body.pos, dtype=np.float64)
-        local_r = quat_to_matrix(body.quat, normalize=True)
-        if body.parent is None:
-            frames[body.name] = (local_p, local_r)
-        else:
-            parent_p, parent_r = frames[body.parent]
-            frames[body.name] = (parent_p + parent_r @ local_p, parent_r @ local_r)
-    return frames
-
-
-def _bone_vector(character: Character, body, rotation: np.ndarray) -> np.ndarray:
+def _bone_vector(character: Character, body: Body, rotation: np.ndarray) -> np.ndarray:
     """World vector from a body's origin to its bone's tail: toward the child that continues
     the body's geometry, else across the body's own geometry."""
     centre = np.asarray(body.geoms[0].pos, dtype=np.float64) if body.geoms else np.zeros(3)
     children = character.children(body.name)
     if children:
-        def alignment(child) -> float:
+        def alignment(child: Body) -> float:
             offset = np.asarray(child.pos, dtype=np.float64)
             length = np.linalg.norm(offset)
             if length < 1e-9 or np.linalg.norm(centre) < 1e-9:
@@ -61,11 +54,13 @@ def _bone_vector(character: Character, body, rotation: np.ndarray) -> np.ndarray
 
 
 # -- building -----------------------------------------------------------------------------------
-def build_armature(character: Character, scene, name: str = "", source: str = ""):
+def build_armature(character: Character, scene: bpy.types.Scene, name: str = "",
+                   source: str = "") -> bpy.types.Object:
     """An armature object in `scene` for `character`, with a box proxy mesh on every geom.
 
     The armature carries the character description (`object.motionnet.character_json`), so a
-    simulation needs nothing else from it.
+    simulation needs nothing else from it; setting it builds the joint gains list from it
+    (`props.py`).
     """
     name = name or character.name
     data = bpy.data.armatures.new(name)
@@ -109,7 +104,7 @@ def build_armature(character: Character, scene, name: str = "", source: str = ""
     return obj
 
 
-def _proxy_material(kind: str):
+def _proxy_material(kind: str) -> bpy.types.Material:
     name = f"MotionNet {kind}"
     material = bpy.data.materials.get(name) or bpy.data.materials.new(name)
     material.diffuse_color = PROXY_COLOURS[kind]
@@ -120,7 +115,7 @@ def _proxy_material(kind: str):
     return material
 
 
-def _geom_mesh(geom, name: str):
+def _geom_mesh(geom: Geom, name: str) -> bpy.types.Mesh:
     """A mesh of a geom's shape in its own frame: box, capsule (along z) or sphere."""
 
     mesh = bpy.data.meshes.new(name)
@@ -140,7 +135,8 @@ def _geom_mesh(geom, name: str):
     return mesh
 
 
-def _add_proxies(character: Character, obj, scene, frames: dict) -> None:
+def _add_proxies(character: Character, obj: bpy.types.Object, scene: bpy.types.Scene,
+                 frames: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
     """The collision proxies of thesis figure 3.5, each parented to its body's bone."""
     for body in character.bodies:
         bone = obj.data.bones[body.name]
@@ -162,22 +158,27 @@ def _add_proxies(character: Character, obj, scene, frames: dict) -> None:
             proxy["motionnet_geom"] = f"{body.name}/{index}"
 
 
-def _translation(vector) -> np.ndarray:
+def _translation(vector: tuple[float, float, float]) -> np.ndarray:
     matrix = np.eye(4)
     matrix[:3, 3] = vector
     return matrix
 
 
-def character_of(obj) -> Character:
-    """The physics character an armature carries; CharacterError if it carries none."""
+def character_of(obj: bpy.types.Object | None) -> Character:
+    """The physics character an armature carries, with the gains of its joint list (what
+    every run, bake and command-line take simulates); CharacterError if it carries none."""
     if obj is None or obj.type != "ARMATURE" or not obj.motionnet.is_character:
         raise CharacterError(f"'{getattr(obj, 'name', None)}' is not a MotionNet character; "
                              f"add one with Add > MotionNet Humanoid or File > Import > MJCF")
     try:
-        return character_json.loads(obj.motionnet.character_json)
-    except (ValueError, KeyError, TypeError) as error:
+        character = character_json.loads(obj.motionnet.character_json)
+    except (ModelError, ValueError, KeyError, TypeError) as error:
         raise CharacterError(f"'{obj.name}': its character description cannot be read: "
                              f"{error}") from None
+    try:
+        return joint_gains.with_gains(obj, character)
+    except ModelError as error:
+        raise CharacterError(f"'{obj.name}': its joint gains are not valid: {error}") from None
 
 
 # -- pose write-back ----------------------------------------------------------------------------
@@ -188,7 +189,8 @@ class PoseWriter:
     Bones with no body (added by the user) keep their pose.
     """
 
-    def __init__(self, obj, character: Character, body_ids: dict[str, int]) -> None:
+    def __init__(self, obj: bpy.types.Object, character: Character,
+                 body_ids: dict[str, int]) -> None:
         self.obj = obj
         bones = list(obj.pose.bones)
         names = [b.name for b in bones]
@@ -284,7 +286,7 @@ class PoseWriter:
         self.obj.pose.bones.foreach_set("rotation_quaternion", self._rotation)
         self.obj.update_tag()
 
-    def write(self, sim) -> tuple[np.ndarray, np.ndarray]:
+    def write(self, sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
         """Pose the armature like `sim`'s bodies; returns what `compute` gave."""
         locations, quats = self.compute(sim.data.xpos, sim.data.xquat)
         self.apply(locations, quats)
@@ -297,11 +299,11 @@ class PoseBackup:
     FIELDS = (("location", 3), ("rotation_quaternion", 4), ("rotation_euler", 3),
               ("rotation_axis_angle", 4), ("scale", 3))
 
-    def __init__(self, obj) -> None:
+    def __init__(self, obj: bpy.types.Object) -> None:
         self.obj = obj
         bones = obj.pose.bones
         self.modes = [bone.rotation_mode for bone in bones]
-        self.values = {}
+        self.values: dict[str, np.ndarray] = {}
         for name, width in self.FIELDS:
             buffer = np.zeros(width * len(bones), np.float32)
             bones.foreach_get(name, buffer)

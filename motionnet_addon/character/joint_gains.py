@@ -1,15 +1,25 @@
 """Per-joint tracking gains of a character (the Simulation panel's joint list).
 
-The character JSON on the armature (`object.motionnet.character_json`) stays the one source of
-truth: `object.motionnet_joint_gains` is a list of joint names whose kp, kd and torque limit
-are views (getters and setters) of that JSON, so an edit goes into the description the next
-run builds its Simulation from, and is saved with the .blend. A value outside a property's
-bounds, or not finite, is refused and leaves the JSON as it was (Blender's UI clamps to the
-bounds first; a script assigning out of range changes nothing).
+`object.motionnet_joint_gains` holds one item per jointed body of the character, in description
+order, and each item stores its joint's kp, kd and torque limit, and the gains the character came
+with (its defaults), as properties of its own: they are saved in the .blend, undone with Ctrl Z,
+animated and edited like any Blender property. The character description
+(`object.motionnet.character_json`) is not rewritten by an edit: it stays what the character was
+made or imported with, and the run applies the list onto it (`with_gains`, from
+`armature.character_of`), so Simulate, Bake and the command line all simulate the edited gains.
 
-The gains the character came with are kept once, when its list is first built
-(`motionnet_joint_gains_defaults`), so "Reset to Defaults" can restore them. A character whose
-bodies or joints changed otherwise (a new import) gets its defaults taken again.
+The numbers are kept in double precision (`ui.exact`: the RNA property is a getter/setter view
+of a double ID property), so an unedited joint simulates with exactly the description's gains;
+an edit is stored as the shortest decimal of the float32 the field shows (250.3, not
+250.3000030517578). A value outside a property's bounds, or not finite, is refused and leaves
+the value as it was (Blender's UI clamps to the bounds first; a script assigning out of range
+changes nothing). kd follows the stiffness (`kd = 2*sqrt(kp)`, the description's None) while
+`kd_auto` is on; setting kd turns it off.
+
+The list is built from the character's description when the character is made or imported,
+and again whenever the description changes (`props.py` calls `sync`): a list built from
+another description, or whose rows were changed, is out of date (`in_sync`) and is neither shown
+nor applied until it is built again.
 """
 
 # Blender's class names (MOTIONNET_OT_verb, MOTIONNET_UL_list) are not CapWords.
@@ -18,48 +28,45 @@ bodies or joints changed otherwise (a new import) gets its defaults taken again.
 from __future__ import annotations
 
 import hashlib
-import json
 import math
+from collections.abc import Callable, Iterable
 from dataclasses import replace
 
 import bpy
 import numpy as np
 
 from ...physics import character_json
+from ...physics.character import Character, Joint
 from ...physics.errors import ModelError
+from ..ui import exact
 
 KP_MAX = 1.0e6
 KD_MAX = 1.0e5
 TORQUE_MAX = 1.0e5
 TORQUE_MIN = 1.0e-3
-GAIN_FIELDS = ("kp", "kd", "torque_limit")
-
-_CACHE: dict[int, tuple[str, dict[str, dict]]] = {}  # session_uid -> (json text, joints)
 
 
-# -- reading and writing the character JSON -------------------------------------------------
-def _joints(obj) -> dict[str, dict]:
-    """Each jointed body's joint as a JSON dict, by body name ({} if the JSON cannot be read).
+# -- the list and the character description -------------------------------------------------
+def _fingerprint(text: str, names: Iterable[str]) -> str:
+    """What a list is built from: the description's text and the list's rows."""
+    digest = hashlib.sha1(text.encode())
+    for name in names:
+        digest.update(b"\0" + name.encode())
+    return digest.hexdigest()
 
-    Getters run on every redraw, so the parsed JSON is cached per object and JSON text.
-    """
-    text = obj.motionnet.character_json
-    cached = _CACHE.get(obj.session_uid)
-    if cached is not None and cached[0] == text:
-        return cached[1]
+
+def _description(obj: bpy.types.Object) -> Character | None:
+    """The character the object's description holds, None if it cannot be read."""
     try:
-        data = json.loads(text)
-        joints = {body["name"]: body["joint"] for body in data["bodies"]
-                  if isinstance(body.get("joint"), dict)}
-    except (ValueError, KeyError, TypeError):
-        joints = {}
-    _CACHE[obj.session_uid] = (text, joints)
-    return joints
+        return character_json.loads(obj.motionnet.character_json)
+    except (ModelError, ValueError, KeyError, TypeError):
+        return None
 
 
-def joint_names(obj) -> list[str]:
-    """The character's jointed bodies, in description order (the list's rows)."""
-    return list(_joints(obj))
+def in_sync(obj: bpy.types.Object) -> bool:
+    """Was the list built from the object's current description, with its rows unchanged?"""
+    names = (item.name for item in obj.motionnet_joint_gains)
+    return obj.motionnet_joint_gains_source == _fingerprint(obj.motionnet.character_json, names)
 
 
 def _as_float32_text(value: float) -> float:
@@ -69,91 +76,87 @@ def _as_float32_text(value: float) -> float:
     return float(str(np.float32(value)))
 
 
-def set_gains(obj, body: str, **changes) -> bool:
-    """Replace some of `kp`, `kd` (None: 2*sqrt(kp)) and `torque_limit` of one joint in the
-    character JSON, through physics.character (so the result is a valid character).
-
-    Returns False, changing nothing, if the JSON or the result is not a valid character.
-    """
+def _auto_kd(kp: float) -> float:
+    """The thesis's damping for a stiffness (what a joint's kd None means)."""
+    return 2.0 * math.sqrt(max(kp, 0.0))
 
 
-    try:
-        character = character_json.loads(obj.motionnet.character_json)
-        bodies = tuple(replace(b, joint=replace(b.joint, **changes))
-                       if b.name == body and b.joint is not None else b
-                       for b in character.bodies)
-        if bodies == character.bodies:
-            return False
-        text = character_json.dumps(replace(character, bodies=bodies))  # validates
-    except (ModelError, ValueError, KeyError, TypeError):
-        return False
-    obj.motionnet.character_json = text
-    return True
+def _store(item: MotionNetJointGain, joint: Joint) -> None:
+    """Give an item the gains of `joint`, as its values and as its defaults."""
+    kd = joint.damping_gain
+    for prefix in ("", "default_"):
+        exact.set_float(item, prefix + "kp", joint.kp)
+        exact.set_float(item, prefix + "kd", kd)
+        exact.set_float(item, prefix + "torque_limit", joint.torque_limit)
+    item.default_kd_auto = joint.kd is None
+    item.kd_auto = joint.kd is None
 
 
-def _structure_digest(obj) -> str:
-    """A digest of the character without its gains: changes when it is another character."""
-    try:
-        data = json.loads(obj.motionnet.character_json)
-        for body in data["bodies"]:
-            if isinstance(body.get("joint"), dict):
-                for name in GAIN_FIELDS:
-                    body["joint"].pop(name, None)
-    except (ValueError, KeyError, TypeError):
-        return ""
-    return hashlib.sha1(json.dumps(data, sort_keys=True).encode()).hexdigest()
+def sync(obj: bpy.types.Object) -> None:
+    """Build the list from the character's description, unless it is built from it already:
+    one row per joint with the description's gains as its values and defaults (no rows if the
+    description cannot be read)."""
+    if in_sync(obj):
+        return
+    character = _description(obj)
+    joints = [] if character is None else [(body.name, body.joint) for body in character.bodies
+                                           if body.joint is not None]
+    items = obj.motionnet_joint_gains
+    items.clear()
+    for name, joint in joints:
+        item = items.add()
+        item.name = name
+        _store(item, joint)
+    obj.motionnet_joint_gains_source = _fingerprint(obj.motionnet.character_json,
+                                                    (name for name, _ in joints))
+    obj.motionnet_joint_gains_index = min(obj.motionnet_joint_gains_index,
+                                          max(len(items) - 1, 0))
 
 
-def _gains_snapshot(obj) -> dict[str, list]:
-    return {name: [joint.get(field) for field in GAIN_FIELDS]
-            for name, joint in _joints(obj).items()}
+def _gains(item: MotionNetJointGain, prefix: str = "") -> tuple[float, float | None, float]:
+    """(kp, kd or None for 2*sqrt(kp), torque limit) of an item: its values, or with
+    prefix "default_" its defaults."""
+    auto = item.default_kd_auto if prefix else item.kd_auto
+    return (exact.get_float(item, prefix + "kp", 0.0),
+            None if auto else exact.get_float(item, prefix + "kd", 0.0),
+            exact.get_float(item, prefix + "torque_limit", TORQUE_MIN))
 
 
-def defaults(obj) -> dict[str, list]:
-    """The gains the character came with: {body: [kp, kd or None, torque_limit]}."""
-    try:
-        return json.loads(obj.motionnet_joint_gains_defaults)["gains"]
-    except (ValueError, KeyError, TypeError):
-        return {}
-
-
-def in_sync(obj) -> bool:
-    """Does the list show exactly this character's joints?"""
-    return [item.name for item in obj.motionnet_joint_gains] == joint_names(obj)
-
-
-def sync(obj) -> None:
-    """Build the list for the character's joints; take its defaults if it is new."""
-    digest = _structure_digest(obj)
-    try:
-        known = json.loads(obj.motionnet_joint_gains_defaults).get("structure")
-    except (ValueError, AttributeError):
-        known = None
-    if known != digest:
-        obj.motionnet_joint_gains_defaults = json.dumps(
-            {"structure": digest, "gains": _gains_snapshot(obj)})
+def with_gains(obj: bpy.types.Object, character: Character) -> Character:
+    """`character` (the object's description) with the gains of the object's joint list.
+    Unchanged while the list is out of date: built again, it would hold the description's own
+    gains. ModelError if a stored gain is not valid (set past the properties' checks)."""
     if not in_sync(obj):
-        items = obj.motionnet_joint_gains
-        items.clear()
-        for name in joint_names(obj):
-            items.add().name = name
-        obj.motionnet_joint_gains_index = min(obj.motionnet_joint_gains_index,
-                                              max(len(items) - 1, 0))
+        return character
+    items = {item.name: item for item in obj.motionnet_joint_gains}
+    bodies = []
+    for body in character.bodies:
+        item = items.get(body.name)
+        if body.joint is not None and item is not None:
+            kp, kd, torque_limit = _gains(item)
+            body = replace(body, joint=replace(body.joint, kp=kp, kd=kd,
+                                               torque_limit=torque_limit))
+        bodies.append(body)
+    return replace(character, bodies=tuple(bodies))  # validates
 
 
-def reset(obj) -> int:
+def reset(obj: bpy.types.Object) -> int:
     """Restore every joint's default gains; the number of joints changed."""
     changed = 0
-    for name, (kp, kd, torque_limit) in defaults(obj).items():
-        if set_gains(obj, name, kp=kp, kd=kd, torque_limit=torque_limit):
-            changed += 1
+    for item in obj.motionnet_joint_gains:
+        if _gains(item) == _gains(item, "default_"):
+            continue
+        for name in ("kp", "kd", "torque_limit"):
+            exact.set_float(item, name, exact.get_float(item, "default_" + name, 0.0))
+        item.kd_auto = item.default_kd_auto
+        changed += 1
     return changed
 
 
-_PENDING: dict = {}  # object name -> its timer function, not run yet
+_PENDING: dict[str, Callable[[], None]] = {}  # object name -> its timer function, not run yet
 
 
-def request_sync(obj) -> None:
+def request_sync(obj: bpy.types.Object) -> None:
     """Sync soon (a panel's draw may not write data): once, from a timer."""
     name = obj.name
     if name in _PENDING:
@@ -179,57 +182,51 @@ def cancel_pending_syncs() -> None:
     _PENDING.clear()
 
 
-# -- the list items: views of the JSON ------------------------------------------------------
-def _joint(item) -> dict:
-    return _joints(item.id_data).get(item.name, {})
-
-
+# -- the list items -----------------------------------------------------------------------------
 def _accept(value: float, low: float, high: float) -> bool:
     return math.isfinite(value) and low <= value <= high
 
 
-def _get_kp(item) -> float:
-    return float(_joint(item).get("kp", 0.0))
+def _get_kp(item: MotionNetJointGain) -> float:
+    return exact.get_float(item, "kp", 0.0)
 
 
-def _set_kp(item, value: float) -> None:
+def _set_kp(item: MotionNetJointGain, value: float) -> None:
     if _accept(value, 0.0, KP_MAX):
-        set_gains(item.id_data, item.name, kp=_as_float32_text(value))
+        kp = _as_float32_text(value)
+        exact.set_float(item, "kp", kp)
+        if item.kd_auto:
+            exact.set_float(item, "kd", _auto_kd(kp))
 
 
-def _get_kd(item) -> float:
-    joint = _joint(item)
-    kd = joint.get("kd")
-    return float(2.0 * math.sqrt(max(joint.get("kp", 0.0), 0.0)) if kd is None else kd)
+def _get_kd(item: MotionNetJointGain) -> float:
+    return exact.get_float(item, "kd", 0.0)
 
 
-def _set_kd(item, value: float) -> None:
+def _set_kd(item: MotionNetJointGain, value: float) -> None:
     if _accept(value, 0.0, KD_MAX):
-        set_gains(item.id_data, item.name, kd=_as_float32_text(value))
+        exact.set_float(item, "kd", _as_float32_text(value))
+        item.kd_auto = False
 
 
-def _get_kd_auto(item) -> bool:
-    return _joint(item).get("kd") is None
+def _kd_auto_changed(item: MotionNetJointGain, context: bpy.types.Context) -> None:
+    """While kd follows kp, its stored value is 2*sqrt(kp), so turning it off keeps the
+    damping the joint had, now as an explicit number."""
+    if item.kd_auto:
+        exact.set_float(item, "kd", _auto_kd(_get_kp(item)))
 
 
-def _set_kd_auto(item, value: bool) -> None:
-    if value:
-        set_gains(item.id_data, item.name, kd=None)
-    elif _get_kd_auto(item):  # keep today's damping, now as an explicit number
-        set_gains(item.id_data, item.name, kd=_get_kd(item))
+def _get_torque(item: MotionNetJointGain) -> float:
+    return exact.get_float(item, "torque_limit", TORQUE_MIN)
 
 
-def _get_torque(item) -> float:
-    return float(_joint(item).get("torque_limit", 0.0))
-
-
-def _set_torque(item, value: float) -> None:
+def _set_torque(item: MotionNetJointGain, value: float) -> None:
     if _accept(value, TORQUE_MIN, TORQUE_MAX):
-        set_gains(item.id_data, item.name, torque_limit=_as_float32_text(value))
+        exact.set_float(item, "torque_limit", _as_float32_text(value))
 
 
 class MotionNetJointGain(bpy.types.PropertyGroup):
-    """One joint (named by its body) of the character; its numbers live in the JSON."""
+    """One joint (named by its body) of the character: its gains and the ones it came with."""
 
     kp: bpy.props.FloatProperty(
         name="kp", min=0.0, max=KP_MAX, soft_max=2000.0, get=_get_kp, set=_set_kp,
@@ -238,19 +235,34 @@ class MotionNetJointGain(bpy.types.PropertyGroup):
         name="kd", min=0.0, max=KD_MAX, soft_max=200.0, get=_get_kd, set=_set_kd,
         description="tracking damping (N m s / rad); 2*sqrt(kp) unless set")
     kd_auto: bpy.props.BoolProperty(
-        name="Auto kd", get=_get_kd_auto, set=_set_kd_auto,
+        name="Auto kd", default=True, update=_kd_auto_changed,
         description="damping follows the stiffness: kd = 2*sqrt(kp) (thesis)")
     torque_limit: bpy.props.FloatProperty(
         name="Torque Limit", min=TORQUE_MIN, max=TORQUE_MAX, soft_max=1000.0,
         get=_get_torque, set=_set_torque,
         description="largest torque the joint's servo applies, per degree of freedom (N m)")
+    default_kp: exact.float_property(
+        "default_kp", name="Default kp", min=0.0, max=KP_MAX, options={"HIDDEN"},
+        description="the stiffness the character came with (Reset to Defaults)")
+    default_kd: exact.float_property(
+        "default_kd", name="Default kd", min=0.0, max=KD_MAX, options={"HIDDEN"},
+        description="the damping the character came with (Reset to Defaults)")
+    default_kd_auto: bpy.props.BoolProperty(
+        name="Default Auto kd", default=True, options={"HIDDEN"},
+        description="the character came with kd = 2*sqrt(kp)")
+    default_torque_limit: exact.float_property(
+        "default_torque_limit", TORQUE_MIN, name="Default Torque Limit", min=TORQUE_MIN,
+        max=TORQUE_MAX, options={"HIDDEN"},
+        description="the torque limit the character came with (Reset to Defaults)")
 
 
 class MOTIONNET_UL_joint_gains(bpy.types.UIList):
     """A joint per row: kp, kd (greyed while it follows kp) and the torque limit."""
 
-    def draw_item(self, context, layout, data, item, icon, active_data, active_property,
-                  index=0, flt_flag=0) -> None:
+    def draw_item(self, context: bpy.types.Context, layout: bpy.types.UILayout,
+                  data: bpy.types.AnyType, item: MotionNetJointGain, icon: int,
+                  active_data: bpy.types.AnyType, active_property: str, index: int = 0,
+                  flt_flag: int = 0) -> None:
         split = layout.split(factor=0.34, align=True)
         split.label(text=item.name)
         row = split.row(align=True)
@@ -261,7 +273,7 @@ class MOTIONNET_UL_joint_gains(bpy.types.UIList):
         row.prop(item, "torque_limit", text="", emboss=False)
 
 
-def _character(context):
+def _character(context: bpy.types.Context) -> bpy.types.Object | None:
     obj = context.scene.motionnet.character
     if obj is None or obj.type != "ARMATURE" or not obj.motionnet.is_character:
         return None
@@ -274,7 +286,7 @@ class _CharacterGainsOperator:
     bl_options = {"REGISTER", "UNDO"}
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return _character(context) is not None
 
 
@@ -284,8 +296,10 @@ class MOTIONNET_OT_joint_gains_sync(_CharacterGainsOperator, bpy.types.Operator)
     bl_idname = "motionnet.joint_gains_sync"
     bl_label = "Refresh Joint Gains"
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         obj = _character(context)
+        if obj is None:
+            return {"CANCELLED"}
         sync(obj)
         if not obj.motionnet_joint_gains:
             self.report({"ERROR"}, f"'{obj.name}': its character description has no joints "
@@ -300,8 +314,10 @@ class MOTIONNET_OT_joint_gains_reset(_CharacterGainsOperator, bpy.types.Operator
     bl_idname = "motionnet.joint_gains_reset"
     bl_label = "Reset to Defaults"
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         obj = _character(context)
+        if obj is None:
+            return {"CANCELLED"}
         sync(obj)
         changed = reset(obj)
         self.report({"INFO"}, f"'{obj.name}': default gains restored on {changed} joint"
@@ -309,7 +325,7 @@ class MOTIONNET_OT_joint_gains_reset(_CharacterGainsOperator, bpy.types.Operator
         return {"FINISHED"}
 
 
-def draw(layout, context) -> None:
+def draw(layout: bpy.types.UILayout, context: bpy.types.Context) -> None:
     """The joint list with the active joint's details (the Simulation panel's sub-panel)."""
     obj = _character(context)
     if obj is None:
@@ -345,18 +361,18 @@ classes = (MotionNetJointGain, MOTIONNET_UL_joint_gains, MOTIONNET_OT_joint_gain
 def register() -> None:
     bpy.types.Object.motionnet_joint_gains = bpy.props.CollectionProperty(
         type=MotionNetJointGain, name="Joint Gains",
-        description="the character's joints with their tracking gains (kp, kd, torque limit), "
-        "kept in its character description")
+        description="the character's joints with their tracking gains (kp, kd, torque limit) "
+        "and the gains it came with")
     bpy.types.Object.motionnet_joint_gains_index = bpy.props.IntProperty(
         name="Active Joint", min=0, description="the joint selected in the joint gains list")
-    bpy.types.Object.motionnet_joint_gains_defaults = bpy.props.StringProperty(
-        name="Default Gains", options={"HIDDEN"},
-        description="the gains the character came with (JSON), for Reset to Defaults")
+    bpy.types.Object.motionnet_joint_gains_source = bpy.props.StringProperty(
+        name="Joint Gains Source", options={"HIDDEN"},
+        description="the fingerprint of the description and rows the joint list was built "
+        "from: the list is out of date when either changed")
 
 
 def unregister() -> None:
-    del bpy.types.Object.motionnet_joint_gains_defaults
+    del bpy.types.Object.motionnet_joint_gains_source
     del bpy.types.Object.motionnet_joint_gains_index
     del bpy.types.Object.motionnet_joint_gains
-    _CACHE.clear()
     cancel_pending_syncs()

@@ -22,8 +22,8 @@ from .scene_setup import new_scene as make_scene
 STANDING_CONTROLLER = loader.EXTENSION_ROOT / "controllers" / "standing.json"
 
 
-def add_humanoid(context, new_scene: bool = True, height: float = 1.75, mass: float = 70.0,
-                 fps: tuple[int, float] | None = None):
+def add_humanoid(context: bpy.types.Context, new_scene: bool = True, height: float = 1.75,
+                 mass: float = 70.0, fps: tuple[int, float] | None = None) -> bpy.types.Object:
     """The default humanoid as an armature, in a new scene with a camera in front of it (at
     the context scene's frame rate, or `fps` as (fps, fps_base)), or in the context scene."""
 
@@ -34,7 +34,6 @@ def add_humanoid(context, new_scene: bool = True, height: float = 1.75, mass: fl
         add_camera(scene, character)
     scene.motionnet.character = obj
     if new_scene:
-
         prefs = preferences()
         if prefs is not None:
             scene.motionnet.physics_hz = prefs.default_physics_hz
@@ -64,13 +63,13 @@ class MOTIONNET_OT_add_humanoid(bpy.types.Operator):
         description="when the scene has no controller yet, give it the shipped standing "
         "controller, so that Simulate works at once")
 
-    def invoke(self, context, event):
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         prefs = preferences()
         if prefs is not None:
             self.new_scene = prefs.new_scene
         return self.execute(context)
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         try:
             obj = add_humanoid(context, self.new_scene, self.height, self.mass)
         except ModelError as error:
@@ -79,7 +78,6 @@ class MOTIONNET_OT_add_humanoid(bpy.types.Operator):
         scene = obj.users_scene[0] if obj.users_scene else context.scene
         settings = scene.motionnet
         if self.standing_controller and settings.tree is None:
-
             # its curves are keyed in the frames of the scene it runs in
             settings.tree = import_controller(str(STANDING_CONTROLLER), scene_fps(scene))
         self.report({"INFO"}, f"added '{obj.name}' with {len(obj.data.bones)} bones")
@@ -96,9 +94,8 @@ class MOTIONNET_OT_import_mjcf(bpy.types.Operator, ImportHelper):
     filename_ext = ".xml"
     filter_glob: bpy.props.StringProperty(default="*.xml;*.mjcf", options={"HIDDEN"})
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         import_mjcf = loader.load('physics.mjcf_import').import_mjcf
-
         try:
             result = import_mjcf(self.filepath)
             obj = build_armature(result.character, context.scene, source=self.filepath)
@@ -116,11 +113,11 @@ class MOTIONNET_OT_import_mjcf(bpy.types.Operator, ImportHelper):
         return {"FINISHED"}
 
 
-def _import_menu(self, context) -> None:
+def _import_menu(self: bpy.types.Menu, context: bpy.types.Context) -> None:
     self.layout.operator(MOTIONNET_OT_import_mjcf.bl_idname, text="MuJoCo MJCF (.xml)")
 
 
-def _add_menu(self, context) -> None:
+def _add_menu(self: bpy.types.Menu, context: bpy.types.Context) -> None:
     self.layout.operator(MOTIONNET_OT_add_humanoid.bl_idname, icon="OUTLINER_OB_ARMATURE")
 
 

@@ -13,7 +13,7 @@ from ..ui.sidebar import SidebarPanel
 class MOTIONNET_PT_character(SidebarPanel, bpy.types.Panel):
     bl_label = "Character"
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         settings = context.scene.motionnet
         layout.prop(settings, "character")
@@ -23,8 +23,6 @@ class MOTIONNET_PT_character(SidebarPanel, bpy.types.Panel):
         obj = settings.character
         if obj is not None:
             layout.label(text=f"{len(obj.data.bones)} bodies, from {obj.motionnet.source}")
-
-
 
 
 classes = (MOTIONNET_PT_character,)

@@ -5,9 +5,17 @@ from __future__ import annotations
 
 import bpy
 
+from . import joint_gains
 
-def is_character(self, obj) -> bool:
+
+def is_character(self: bpy.types.PropertyGroup, obj: bpy.types.Object) -> bool:
     return obj.type == "ARMATURE" and obj.motionnet.is_character
+
+
+def _description_changed(self: MotionNetObjectSettings, context: bpy.types.Context) -> None:
+    """A new description (a character made, imported or replaced): its joint list anew."""
+    if self.is_character:
+        joint_gains.sync(self.id_data)
 
 
 class MotionNetObjectSettings(bpy.types.PropertyGroup):
@@ -15,7 +23,9 @@ class MotionNetObjectSettings(bpy.types.PropertyGroup):
         name="MotionNet Character",
         description="this armature is a simulated character (its description is below)")
     character_json: bpy.props.StringProperty(
-        name="Character", description="the physics character description (JSON)")
+        name="Character", update=_description_changed,
+        description="the physics character description (JSON) as it was made or imported; "
+        "the joint gains list holds its gains as edited")
     source: bpy.props.StringProperty(name="Source",
                                      description="where the description came from")
 

@@ -13,14 +13,15 @@ import numpy as np
 from mathutils import Matrix, Vector
 
 from ...physics.character import Character
-from .armature import rest_frames
+from ...physics.frames import rest_frames
 
 FPS = 60  # when there is no scene to take the rate from
 SECONDS = 10.0  # the frame range of a new scene
 GROUND_SIZE = 40.0
 
 
-def new_scene(name: str = "MotionNet", like=None, fps: tuple[int, float] | None = None):
+def new_scene(name: str = "MotionNet", like: bpy.types.Scene | None = None,
+              fps: tuple[int, float] | None = None) -> bpy.types.Scene:
     """A new scene at the frame rate of `like` (a scene), or `fps` as Blender's (fps, fps_base)
     pair, or 60 fps when neither is given; its frame range is 10 s at that rate."""
     scene = bpy.data.scenes.new(name)
@@ -38,7 +39,7 @@ def new_scene(name: str = "MotionNet", like=None, fps: tuple[int, float] | None 
     return scene
 
 
-def _add_ground(scene) -> None:
+def _add_ground(scene: bpy.types.Scene) -> None:
     mesh = bpy.data.meshes.new("Ground")
     work = bmesh.new()
     bmesh.ops.create_grid(work, x_segments=1, y_segments=1, size=GROUND_SIZE / 2)
@@ -63,7 +64,7 @@ def _add_ground(scene) -> None:
     scene.collection.objects.link(ground)
 
 
-def _add_light(scene) -> None:
+def _add_light(scene: bpy.types.Scene) -> None:
     light = bpy.data.lights.new("Sun", "SUN")
     light.energy = 3.0
     sun = bpy.data.objects.new("Sun", light)
@@ -81,7 +82,8 @@ def character_height(character: Character) -> float:
     return max(top, 0.5)
 
 
-def add_camera(scene, character: Character, distance: float = 4.5):
+def add_camera(scene: bpy.types.Scene, character: Character,
+               distance: float = 4.5) -> bpy.types.Object:
     """A camera looking at the character from the front-right, framing its full height."""
     height = character_height(character)
     data = bpy.data.cameras.new("Camera")
@@ -99,7 +101,8 @@ def add_camera(scene, character: Character, distance: float = 4.5):
 FOLLOW_NAME = "Camera Follow"
 
 
-def follow_character(scene, character_obj, bone: str = ""):
+def follow_character(scene: bpy.types.Scene, character_obj: bpy.types.Object,
+                     bone: str = "") -> bpy.types.Object | None:
     """Make the scene's camera travel with the character over the ground, for renders of takes
     that walk away from where the camera was put (the walk covers ~10 m in the demo).
 
@@ -134,7 +137,7 @@ def follow_character(scene, character_obj, bone: str = ""):
     return rig
 
 
-def show(scene) -> None:
+def show(scene: bpy.types.Scene) -> None:
     """Make `scene` the window's scene where there is a window."""
     window = getattr(bpy.context, "window", None)
     if window is not None:

@@ -29,9 +29,11 @@ import math
 import re
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING, cast
 
 import bpy
 
@@ -62,6 +64,9 @@ from ..errors import MotionNetError, blender_error_text
 from ..io.operators import export_tree, import_controller
 from ..nodes.fcurves import scene_fps
 from ..search.operators import archive_plot, default_folder, parse_objective, played_graph
+
+if TYPE_CHECKING:
+    from ..simulation.runner import SimulationRunner
 
 CONTROLLERS = loader.EXTENSION_ROOT / "controllers"
 BEST_CONTROLLER = CONTROLLERS / "walk.json"  # ~1.08 m/s after a 0.7 s start-up
@@ -148,8 +153,10 @@ class PushSpec:
                 f"push {_excerpt(text)}: expected BODY:FX,FY,FZ@START+DURATION, e.g. "
                 f"torso:100,0,0@2+0.2")
         try:
-            force = tuple(_finite(v, "each force component (N)", -MAX_PUSH_FORCE,
-                                  MAX_PUSH_FORCE) for v in parts)
+            # three components: `parts` has three, checked above
+            force = cast(tuple[float, float, float],
+                         tuple(_finite(v, "each force component (N)", -MAX_PUSH_FORCE,
+                                       MAX_PUSH_FORCE) for v in parts))
             start = _finite(match["start"], "START (s)", 0.0, MAX_SECONDS)
             duration = _finite(match["duration"], "DURATION (s)", 0.0, MAX_SECONDS,
                                low_open=True)
@@ -177,13 +184,13 @@ DEMO_PUSHES = (PushSpec("torso", (-DEMO_PUSH_FORCE, 0.0, 0.0), DEMO_PUSH_START, 
 DEMO_FRAMES = "121:360:3"  # 4 s of walking at 20 fps, the push (frame 301) near the end
 
 
-def _bpy():
+def _bpy() -> ModuleType:
     if not hasattr(bpy.types.Scene, "motionnet"):
         register()
     return bpy
 
 
-def new_take_scene(controller: Path, fps: tuple[int, float] = (60, 1.0)):
+def new_take_scene(controller: Path, fps: tuple[int, float] = (60, 1.0)) -> bpy.types.Scene:
     """An empty file, a new scene at `fps` ((fps, fps_base), as Blender keeps it) with the
     humanoid, and the controller as its tree, its curves keyed in that scene's frames."""
     bpy = _bpy()
@@ -195,7 +202,8 @@ def new_take_scene(controller: Path, fps: tuple[int, float] = (60, 1.0)):
     return scene
 
 
-def bake(scene, seconds: float, pushes, observe=None) -> dict:
+def bake(scene: bpy.types.Scene, seconds: float, pushes: Sequence[PushSpec],
+         observe: Callable[[SimulationRunner], object] | None = None) -> dict:
     """Simulate and bake `seconds` from frame 1 with `pushes`; returns the summary.
 
     `observe(runner)` is called before the first tick and after every tick (it measures)."""
@@ -235,8 +243,8 @@ def bake(scene, seconds: float, pushes, observe=None) -> dict:
             "bake_write_s": written, "pushes": len(pushes), "push_list": tuple(pushes)}
 
 
-def render_clip(scene, folder: Path, frames: range, size: tuple[int, int] = (320, 180),
-                samples: int = 8) -> dict:
+def render_clip(scene: bpy.types.Scene, folder: Path, frames: range,
+                size: tuple[int, int] = (320, 180), samples: int = 8) -> dict:
     """PNG frames of the take with Cycles, then an MP4 of them through the sequencer.
 
     The camera follows the character's pelvis over the ground, so a walk stays framed."""
@@ -270,7 +278,7 @@ def render_clip(scene, folder: Path, frames: range, size: tuple[int, int] = (320
     return result
 
 
-def _encode_mp4(pngs, target: Path, fps: float, size: tuple[int, int]) -> str:
+def _encode_mp4(pngs: Sequence[Path], target: Path, fps: float, size: tuple[int, int]) -> str:
     """An H.264 MP4 of the PNG frames, or "" when this Blender has no FFmpeg output."""
     bpy = _bpy()
     formats = bpy.types.ImageFormatSettings.bl_rna.properties["file_format"].enum_items
@@ -298,7 +306,7 @@ def _encode_mp4(pngs, target: Path, fps: float, size: tuple[int, int]) -> str:
     return str(target) if target.exists() else ""
 
 
-def save_outputs(scene, out: Path, stem: str) -> dict:
+def save_outputs(scene: bpy.types.Scene, out: Path, stem: str) -> dict:
     """The take's .blend and controller JSON in `out` (made if need be)."""
     bpy = _bpy()
 
@@ -367,7 +375,7 @@ def _export(blend: Path, target: Path, tree_name: str | None) -> str:
 
 
 # -- checks before anything runs (the file checks are the search command line's) -------------
-def check_pushes(pushes, seconds: float) -> None:
+def check_pushes(pushes: Iterable[PushSpec], seconds: float) -> None:
     """A push that starts after the take ends would never push: the argument's error."""
     for push in pushes:
         if push.start >= seconds:
@@ -408,16 +416,16 @@ class DescriptorMeter:
     rules: a body's height above where it started (its maximum and its final value), or a
     Result node's value at the end."""
 
-    def __init__(self, names) -> None:
+    def __init__(self, names: Iterable[str]) -> None:
         self.names = tuple(names)
         self.bodies = sorted({n.split(":", 1)[1] for n in self.names
                               if n.startswith(DESCRIPTOR_PREFIXES)})
         self.rest: dict[str, float] | None = None
         self.highest = dict.fromkeys(self.bodies, 0.0)
         self.last: dict[str, float] = {}
-        self.runner = None
+        self.runner: SimulationRunner | None = None
 
-    def __call__(self, runner) -> None:
+    def __call__(self, runner: SimulationRunner) -> None:
         self.runner = runner
         heights = {b: float(runner.sim.body_position(b)[2]) for b in self.bodies}
         if self.rest is None:
@@ -481,7 +489,7 @@ def play(parameterised: Path, objective_text: str, seconds: float, out: Path) ->
     return _stopped(summary, parameterised)
 
 
-def extrapolation(controller, objective) -> str:
+def extrapolation(controller: ParameterisedController, objective: Sequence[float]) -> str:
     """"" when each objective value lies within the archive's successes; else which do not:
     the interpolation holds between examples, and beyond them the parameters are a guess."""
     outside = []
@@ -520,7 +528,7 @@ def _frames(text: str) -> range:
 
 
 def parser() -> argparse.ArgumentParser:
-    debug = argparse.ArgumentParser(add_help=False)
+    debug = OneLineParser(add_help=False)  # a parent of the subcommands' OneLineParsers
     debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                        help="show an error's traceback instead of its one line")
     main = OneLineParser(prog="python -m motionnet", description=__doc__,
@@ -585,7 +593,7 @@ def quiet_mujoco() -> None:
     mujoco.set_mju_user_warning(lambda message: None)
 
 
-def _run(args) -> int:
+def _run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     if not getattr(args, "debug", False):
         quiet_mujoco()

@@ -2,10 +2,11 @@
 place and size the capture volume, record labelled frames, generate a synthetic data set, train
 the network in the background, and run it live into a motion network's device channel.
 
-The work is done by `handnet_session` (no bpy) and shown by `handnet_view`; the operators
-snapshot the settings, drive those classes (headless synchronously in `execute`, interactively
-from a modal timer) and report typed errors. Nothing here imports OpenCV, handnet or MuJoCo at
-module level: without OpenCV the add-on registers and the panel says what is missing.
+The work is done by handnet.jobs (no bpy), reached through `session` (the state between calls,
+the settings as handnet's values) and shown by `view`; the operators snapshot the settings,
+drive those classes (headless synchronously in `execute`, interactively from a modal timer) and
+report typed errors. Nothing here imports OpenCV, handnet or MuJoCo at module level: without
+OpenCV the add-on registers and the panel says what is missing.
 """
 
 # Blender's class names (MOTIONNET_OT_verb, MOTIONNET_PT_panel) are not CapWords.
@@ -13,6 +14,7 @@ module level: without OpenCV the add-on registers and the panel says what is mis
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -23,18 +25,22 @@ from bpy_extras import view3d_utils
 from ...node_tree.channels import FEEDBACK_CHANNELS
 from ...physics.errors import PhysicsError
 from .. import loader
-from ..preferences import cache_folder
 from ..simulation.operators import ACTIVE
 from ..ui.plots import show_image
 from .session import (
-    DatasetJob,
-    DepthFeed,
-    HandNetSessionError,
-    LiveSession,
-    NetworkParams,
-    SourceSpec,
-    TrainingSession,
+    STATE,
+    HandNetPanelError,
+    capture_volume,
+    dataset_path,
+    feed,
     handnet,
+    model_path,
+    network_params,
+    plot_path,
+    preprocess_config,
+    record_folder,
+    source_spec,
+    training_config,
     typed_errors,
 )
 from .view import (
@@ -49,8 +55,11 @@ from .view import (
 )
 
 if TYPE_CHECKING:
-    from ...handnet.preprocess import CaptureVolume, PreprocessConfig
-    from .session import DepthFeed, NetworkParams, SourceSpec
+    from ...handnet.camera import DepthFrame
+    from ...handnet.dataset import Dataset
+    from ...handnet.jobs import BackgroundJob, DatasetJob, JobStatus, LiveSession, TrainingSession
+    from ...handnet.sources import Recorder
+    from ..simulation.runner import SimulationRunner
 
 PLOT_IMAGE = "MotionNet Convergence"
 HAND_IMAGE = "MotionNet Hand Image"
@@ -60,48 +69,20 @@ LIVE_HZ = 30.0
 SHADOW_HAND = loader.EXTENSION_ROOT / "handnet" / "models" / "shadow_hand"
 
 
-class _State:
-    """What lives between operator calls and cannot be a property: the open source, the frame
-    on display, the running job and the live session."""
-
-    def __init__(self) -> None:
-        self.feed = None
-        self.frame = None
-        self.vertex_pixels = None  # (n, 2) pixel of each depth-mesh vertex
-        self.job = None
-        self.job_kind = ""
-        self.last_job = None  # the JobStatus of the last finished job (errors, RMSE lists)
-        self.live = None
-        self.live_stop = False
-        self.following = False  # Live moves the volume: no re-segmentation on that update
-        self.device_values: dict[str, float] = {}
-
-    def close(self) -> None:
-        if self.job is not None:
-            self.job.cancel()
-        self.live_stop = True
-        if self.feed is not None:
-            self.feed.close()
-        self.__init__()
-
-
-STATE = _State()
-
-
 def _errors() -> tuple[type[BaseException], ...]:
     """The typed errors an operator reports (handnet's only where it can be imported)."""
-
     return typed_errors()
 
 
-def _fail(operator, settings, error) -> set[str]:
+def _fail(operator: bpy.types.Operator, settings: MotionNetHandNetSettings,
+          error: BaseException | str) -> set[str]:
     text = str(error) or type(error).__name__
     settings.status = text
     operator.report({"ERROR"}, text)
     return {"CANCELLED"}
 
 
-def _check_opencv(operator, settings) -> bool:
+def _check_opencv(operator: bpy.types.Operator, settings: MotionNetHandNetSettings) -> bool:
     loader.forget_opencv_check()  # installed since the panel last looked?
     problem = loader.opencv_problem()
     if problem:
@@ -109,66 +90,14 @@ def _check_opencv(operator, settings) -> bool:
     return not problem
 
 
-def _cache_path(name: str) -> Path:
-    return Path(cache_folder()) / "handnet" / name
-
-
-def model_path(settings) -> Path:
-    """Where the trained model goes: the chosen file, else the cache folder."""
-    return Path(bpy.path.abspath(settings.model_path)) if settings.model_path else \
-        _cache_path("gesture.npz")
-
-
-def dataset_path(settings) -> Path:
-    return Path(bpy.path.abspath(settings.dataset_path)) if settings.dataset_path else \
-        _cache_path("synthetic.npz")
-
-
-def plot_path() -> Path:
-    return _cache_path("convergence.png")
-
-
 def device_channels() -> tuple[str, ...]:
     """Feedback channels a device feeds (node_tree declares them; physics reads them)."""
-
     return tuple(name for name, spec in FEEDBACK_CHANNELS.items() if spec.source == "device")
 
 
 # -- settings -------------------------------------------------------------------------------
-def source_spec(settings) -> SourceSpec:
-    return SourceSpec(
-        settings.source, bpy.path.abspath(settings.folder) if settings.folder else "",
-        settings.unit_mm * 1e-3,
-        (settings.fx, settings.fy, settings.cx, settings.cy, settings.width, settings.height),
-        settings.camera_index, settings.camera_backend.lower(), settings.camera_manual,
-        bpy.path.abspath(settings.model_dir) if settings.model_dir else "", settings.rays,
-        settings.geometry.lower())
-
-
-def feed(settings) -> DepthFeed:
-    """The open source for the current settings (reopened when they change)."""
-
-    spec = source_spec(settings)
-    if STATE.feed is None or STATE.feed.spec != spec:
-        if STATE.feed is not None:
-            STATE.feed.close()
-            STATE.feed = None
-        STATE.feed = DepthFeed(spec)
-    return STATE.feed
-
-
-def capture_volume(settings) -> CaptureVolume:
-    return handnet("preprocess").CaptureVolume(tuple(settings.volume_center),
-                                              settings.volume_size)
-
-
-def preprocess_config(settings) -> PreprocessConfig:
-    return handnet("preprocess").PreprocessConfig(image_size=settings.image_size)
-
-
-def _volume_changed(self, context) -> None:
+def _volume_changed(self: MotionNetHandNetSettings, context: bpy.types.Context) -> None:
     """Slider or centre moved: move the cube, re-segment the frame on display."""
-
     scene = self.id_data
     place_cube(cube_object(scene), self.volume_center, self.volume_size)
     if STATE.following or loader.opencv_problem():
@@ -178,11 +107,10 @@ def _volume_changed(self, context) -> None:
     segment_frame(scene)
 
 
-def segment_frame(scene, image=None) -> int:
+def segment_frame(scene: bpy.types.Scene, image: np.ndarray | None = None) -> int:
     """Segment the frame on display in the capture volume: mark the hand on the mesh, show
     the network's N x N image (`image` when Live has made it already); returns the number of
     hand points (0: none)."""
-
     settings = scene.motionnet_handnet
     frame = STATE.frame
     if frame is None:
@@ -203,7 +131,7 @@ def segment_frame(scene, image=None) -> int:
         settings.segmentation = str(error)
         if STATE.vertex_pixels is not None and len(obj.data.vertices) == len(
                 STATE.vertex_pixels):
-            set_hand_vertices(obj, [False] * len(STATE.vertex_pixels))
+            set_hand_vertices(obj, np.zeros(len(STATE.vertex_pixels), bool))
         return 0
     pixels = STATE.vertex_pixels
     if pixels is not None and len(obj.data.vertices) == len(pixels):
@@ -216,10 +144,8 @@ def segment_frame(scene, image=None) -> int:
     return settings.hand_points
 
 
-def show_frame(scene, frame) -> tuple[int, int]:
+def show_frame(scene: bpy.types.Scene, frame: DepthFrame) -> tuple[int, int]:
     """Show a frame as the depth mesh (every `mesh_step`-th pixel); returns its counts."""
-
-
     settings = scene.motionnet_handnet
     vertices, triangles = handnet("mesh").depth_mesh(frame, settings.mesh_step)
     obj = depth_object(scene)
@@ -234,11 +160,11 @@ def show_frame(scene, frame) -> tuple[int, int]:
     return len(vertices), len(triangles)
 
 
-def _set_center(settings, center) -> None:
+def _set_center(settings: MotionNetHandNetSettings, center: Sequence[float]) -> None:
     settings.volume_center = tuple(float(c) for c in center)  # the update re-segments
 
 
-def _synthetic_busy(settings) -> str:
+def _synthetic_busy(settings: MotionNetHandNetSettings) -> str:
     if settings.source == "SYNTHETIC" and STATE.job is not None and STATE.job_kind == "dataset":
         return "the synthetic hand is rendering a data set: wait for it or cancel it"
     return ""
@@ -247,7 +173,8 @@ def _synthetic_busy(settings) -> str:
 _DEVICE_ITEMS: list[tuple[str, str, str]] = []  # Blender needs the strings kept alive
 
 
-def _device_items(self, context):
+def _device_items(self: MotionNetHandNetSettings, context: bpy.types.Context | None
+                  ) -> list[tuple[str, str, str]]:
     if not _DEVICE_ITEMS:
         _DEVICE_ITEMS.extend((name, name, f"the '{name}' device feedback channel")
                              for name in device_channels())
@@ -445,18 +372,16 @@ class MOTIONNET_OT_grab_depth_frame(bpy.types.Operator):
     step: bpy.props.IntProperty(name="Step", default=0,
                                 description="add this to the frame index first (1: next)")
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         settings = context.scene.motionnet_handnet
         if not _check_opencv(self, settings):
             return {"CANCELLED"}
         busy = _synthetic_busy(settings)
         if busy:
-            return _fail(self, settings, HandNetSessionError(busy))
+            return _fail(self, settings, HandNetPanelError(busy))
         try:
             source = feed(settings)
-            index = max(settings.frame_index + self.step, 0)
-            if settings.source == "FOLDER":
-                index %= len(source.source)
+            index = source.index(max(settings.frame_index + self.step, 0))
             synthetic = settings.source == "SYNTHETIC"
             frame = source.frame(index, settings.label if synthetic else None)
             settings.frame_index = index
@@ -473,10 +398,11 @@ class MOTIONNET_OT_grab_depth_frame(bpy.types.Operator):
         return {"FINISHED"}
 
 
-def pick_volume_center(scene, origin, direction, depsgraph) -> tuple[float, ...] | None:
+def pick_volume_center(scene: bpy.types.Scene, origin: Sequence[float],
+                       direction: Sequence[float], depsgraph: bpy.types.Depsgraph
+                       ) -> tuple[float, ...] | None:
     """Where a world ray hits the depth mesh, moved onto the surface under that pixel (the
     median depth near it, handnet's click); camera coordinates, or None for a miss."""
-
     obj = bpy.data.objects.get(MESH_OBJECT)
     if obj is None or not len(obj.data.polygons):
         return None
@@ -484,7 +410,7 @@ def pick_volume_center(scene, origin, direction, depsgraph) -> tuple[float, ...]
     if hit is None or STATE.frame is None:
         return hit
     frame = STATE.frame
-    u, v = frame.intrinsics.project(hit)
+    u, v = frame.intrinsics.project(np.asarray(hit))
     preprocess = handnet("preprocess")
     try:
         return tuple(float(c) for c in preprocess.pick_point(frame, float(u), float(v)))
@@ -492,7 +418,7 @@ def pick_volume_center(scene, origin, direction, depsgraph) -> tuple[float, ...]
         return hit
 
 
-def _view_region_under(window, x: int, y: int):
+def _view_region_under(window: bpy.types.Window, x: int, y: int) -> bpy.types.Region | None:
     for area in window.screen.areas:
         if area.type != "VIEW_3D":
             continue
@@ -514,7 +440,7 @@ class MOTIONNET_OT_place_capture_volume(bpy.types.Operator):
         name="Location", size=3, subtype="TRANSLATION", unit="LENGTH",
         description="the volume's centre in the camera frame (set by the click)")
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         settings = context.scene.motionnet_handnet
         if not _check_opencv(self, settings):
             return {"CANCELLED"}
@@ -527,7 +453,7 @@ class MOTIONNET_OT_place_capture_volume(bpy.types.Operator):
         self.report({"INFO"}, settings.status)
         return {"FINISHED"}
 
-    def invoke(self, context, event):
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         if self.properties.is_property_set("location") or bpy.app.background or \
                 context.window is None:
             return self.execute(context)
@@ -540,7 +466,7 @@ class MOTIONNET_OT_place_capture_volume(bpy.types.Operator):
         context.window_manager.modal_handler_add(self)
         return {"RUNNING_MODAL"}
 
-    def modal(self, context, event):
+    def modal(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         if event.value == "PRESS" and event.type in ("ESC", "RIGHTMOUSE"):
             self._end(context)
             return {"CANCELLED"}
@@ -553,11 +479,12 @@ class MOTIONNET_OT_place_capture_volume(bpy.types.Operator):
                                                 event.mouse_y - region.y))
         return {"PASS_THROUGH"}
 
-    def _end(self, context) -> None:
+    def _end(self, context: bpy.types.Context) -> None:
         context.window.cursor_modal_restore()
         context.workspace.status_text_set(None)
 
-    def _pick(self, context, region, coord):
+    def _pick(self, context: bpy.types.Context, region: bpy.types.Region,
+              coord: tuple[int, int]) -> set[str]:
         settings = context.scene.motionnet_handnet
         if not _check_opencv(self, settings):
             return {"CANCELLED"}
@@ -567,7 +494,7 @@ class MOTIONNET_OT_place_capture_volume(bpy.types.Operator):
         center = pick_volume_center(context.scene, origin, direction,
                                     context.evaluated_depsgraph_get())
         if center is None:
-            return _fail(self, settings, HandNetSessionError(
+            return _fail(self, settings, HandNetPanelError(
                 "the click did not hit the depth mesh: grab a frame, then click on the hand"))
         self.location = center
         return self.execute(context)
@@ -580,23 +507,23 @@ class MOTIONNET_OT_record_depth_frames(bpy.types.Operator):
     bl_label = "Record"
     bl_options = {"REGISTER"}
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         settings = context.scene.motionnet_handnet
         if not _check_opencv(self, settings):
             return {"CANCELLED"}
         if not settings.record_folder:
-            return _fail(self, settings, HandNetSessionError(
+            return _fail(self, settings, HandNetPanelError(
                 "choose the folder to record into (Record To)"))
         busy = _synthetic_busy(settings)
         if busy:
-            return _fail(self, settings, HandNetSessionError(busy))
-        folder = Path(bpy.path.abspath(settings.record_folder))
+            return _fail(self, settings, HandNetPanelError(busy))
+        folder = record_folder(settings)
         sources = handnet("sources")
         try:
             source = feed(settings)
             synthetic = settings.source == "SYNTHETIC"
-            recorder = None
-            paths = []
+            recorder: Recorder | None = None
+            paths: list[Path] = []
             for i in range(settings.record_count):
                 index = settings.frame_index + i
                 # synthetic: whole sensor frames (one intrinsics per folder), posed at the label
@@ -622,21 +549,29 @@ class _JobOperator:
 
     kind = ""
 
-    def _make_job(self, context):
+    if TYPE_CHECKING:  # not at run time: Blender reads a class's annotations as properties
+        _job: BackgroundJob
+        _timer: bpy.types.Timer
+
+        def report(self, type: set[str], message: str) -> None:
+            """bpy.types.Operator's, which every job operator is too."""
+
+    def _make_job(self, context: bpy.types.Context) -> BackgroundJob:
         raise NotImplementedError
 
-    def _progress(self, context, status) -> None:
+    def _progress(self, context: bpy.types.Context, status: JobStatus) -> None:
         """Called after each poll (each step when synchronous)."""
 
-    def _finished(self, context, job, status) -> str:
+    def _finished(self, context: bpy.types.Context, job: BackgroundJob, status: JobStatus
+                  ) -> str:
         return status.message
 
-    def _begin(self, context):
+    def _begin(self, context: bpy.types.Context) -> BackgroundJob | None:
         settings = context.scene.motionnet_handnet
         if not _check_opencv(self, settings):
             return None
         if STATE.job is not None:
-            _fail(self, settings, HandNetSessionError(
+            _fail(self, settings, HandNetPanelError(
                 f"a {STATE.job_kind} job is running: wait for it or cancel it"))
             return None
         try:
@@ -649,20 +584,20 @@ class _JobOperator:
         context.window_manager.progress_begin(0.0, 1.0)
         return job
 
-    def _update(self, context, status) -> None:
+    def _update(self, context: bpy.types.Context, status: JobStatus) -> None:
         settings = context.scene.motionnet_handnet
         settings.job_fraction = status.fraction
         settings.status = status.message
         context.window_manager.progress_update(status.fraction)
         self._progress(context, status)
 
-    def _end(self, context, job):
+    def _end(self, context: bpy.types.Context, job: BackgroundJob) -> set[str]:
         settings = context.scene.motionnet_handnet
         status = job.poll()
         context.window_manager.progress_end()
         STATE.job, STATE.job_kind, STATE.last_job = None, "", status
         if status.error:
-            return _fail(self, settings, HandNetSessionError(status.error))
+            return _fail(self, settings, HandNetPanelError(status.error))
         if status.cancelled:
             settings.status = f"{self.kind} cancelled: nothing was written"
             self.report({"WARNING"}, settings.status)
@@ -675,7 +610,7 @@ class _JobOperator:
         self.report({"INFO"}, settings.status)
         return {"FINISHED"}
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         job = self._begin(context)
         if job is None:
             return {"CANCELLED"}
@@ -685,7 +620,7 @@ class _JobOperator:
             result = self._end(context, job)
         return result
 
-    def invoke(self, context, event):
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         if bpy.app.background or context.window is None:  # no events would ever come
             return self.execute(context)
         job = self._begin(context)
@@ -698,7 +633,7 @@ class _JobOperator:
         manager.modal_handler_add(self)
         return {"RUNNING_MODAL"}
 
-    def modal(self, context, event):
+    def modal(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         job = self._job
         if event.type == "ESC" and event.value == "PRESS":
             job.cancel()
@@ -718,7 +653,7 @@ class _JobOperator:
         return self._end(context, job)
 
 
-def _redraw(context) -> None:
+def _redraw(context: bpy.types.Context) -> None:
     screen = getattr(context, "screen", None)
     for area in screen.areas if screen is not None else ():
         if area.type in ("VIEW_3D", "IMAGE_EDITOR"):
@@ -733,49 +668,38 @@ class MOTIONNET_OT_generate_hand_dataset(_JobOperator, bpy.types.Operator):
     bl_options = {"REGISTER"}
     kind = "dataset"
 
-    def _make_job(self, context):
+    def _make_job(self, context: bpy.types.Context) -> DatasetJob:
         settings = context.scene.motionnet_handnet
         if STATE.live is not None and settings.source == "SYNTHETIC":
-            raise HandNetSessionError("Live is running on the synthetic hand: stop it first")
+            raise HandNetPanelError("Live is running on the synthetic hand: stop it first")
         spec = source_spec(settings)
-        if not spec.model_dir or not (Path(spec.model_dir) / "right_hand.xml").is_file():
-            raise HandNetSessionError(f"no Shadow Hand model (right_hand.xml) in "
-                                      f"'{spec.model_dir}': set Hand Model")
-        synthetic = handnet("synthetic_dataset").SyntheticSettings(
-            spec.model_dir, rays=spec.rays, geometry=spec.geometry)
-        return DatasetJob(synthetic, settings.dataset_count, settings.classes,
-                          settings.image_size, dataset_path(settings), settings.dataset_seed)
+        if not spec.has_hand_model():
+            raise HandNetPanelError(f"no Shadow Hand model (right_hand.xml) in "
+                                    f"'{spec.model_dir}': set Hand Model")
+        self._dataset_job: DatasetJob = handnet("jobs").DatasetJob(
+            spec.synthetic_settings(), settings.dataset_count, settings.classes,
+            settings.image_size, dataset_path(settings), settings.dataset_seed)
+        return self._dataset_job
 
-    def _finished(self, context, job, status) -> str:
-        return f"data set of {len(job.dataset)} images written to '{job.path}'"
-
-
-def _training_config(settings):
-    return handnet("training").TrainingConfig(
-        learning_rate=settings.learning_rate, momentum=settings.momentum,
-        weight_decay=settings.weight_decay, epochs=settings.epochs,
-        batch_size=settings.batch_size if settings.mini_batch else 1, seed=settings.train_seed)
+    def _finished(self, context: bpy.types.Context, job: BackgroundJob, status: JobStatus
+                  ) -> str:
+        made = self._dataset_job
+        count = len(made.dataset) if made.dataset is not None else 0
+        return f"data set of {count} images written to '{made.path}'"
 
 
-def network_params(settings) -> NetworkParams:
-    return NetworkParams(settings.hidden, settings.classes, settings.init.lower(),
-                         settings.init_seed, settings.perlin_seeds, settings.init_bound,
-                         settings.features.lower(), settings.target_encoding.lower(),
-                         settings.test_fraction, settings.train_seed)
-
-
-def _dataset_loader(settings):
+def _dataset_loader(settings: MotionNetHandNetSettings) -> Callable[[], Dataset]:
     """A function that makes the training data set inside the job (files are read there)."""
     dataset = handnet("dataset")
     if settings.dataset_source == "FILE":
         path = dataset_path(settings)
         if not path.is_file():
-            raise HandNetSessionError(f"no data set at '{path}': generate one (Data Set Size) "
-                                      f"or choose the file")
+            raise HandNetPanelError(f"no data set at '{path}': generate one (Data Set Size) "
+                                    f"or choose the file")
         return lambda: dataset.Dataset.load(path)
     if not settings.record_folder:
-        raise HandNetSessionError("choose the recorded folder (Record To) to train on")
-    folder = Path(bpy.path.abspath(settings.record_folder))
+        raise HandNetPanelError("choose the recorded folder (Record To) to train on")
+    folder = record_folder(settings)
     sources = handnet("sources")
     config, classes = preprocess_config(settings), settings.classes
     volume = capture_volume(settings) if settings.volume_center[2] > 0 else None
@@ -792,31 +716,35 @@ class MOTIONNET_OT_train_hand_network(_JobOperator, bpy.types.Operator):
     bl_options = {"REGISTER"}
     kind = "training"
 
-    def _make_job(self, context):
+    def _make_job(self, context: bpy.types.Context) -> TrainingSession:
         settings = context.scene.motionnet_handnet
         self._epochs_plotted = 0
-        return TrainingSession(_dataset_loader(settings), network_params(settings),
-                               _training_config(settings), model_path(settings))
+        self._training: TrainingSession = handnet("jobs").TrainingSession(
+            _dataset_loader(settings), network_params(settings), training_config(settings),
+            model_path(settings))
+        return self._training
 
-    def _progress(self, context, status) -> None:
+    def _progress(self, context: bpy.types.Context, status: JobStatus) -> None:
         if status.epochs_done > self._epochs_plotted:
             self._epochs_plotted = status.epochs_done
-            self._plot(STATE.job)
+            self._plot()
 
-    def _plot(self, job):
-        path = job.write_plot(plot_path())
+    def _plot(self) -> bpy.types.Image | None:
+        path = self._training.write_plot(plot_path())
         if path is None:
             return None
         image = show_image(path, PLOT_IMAGE)
         image.preview_ensure().reload()  # the panel draws the preview
         return image
 
-    def _finished(self, context, job, status) -> str:
-        self._plot(job)
+    def _finished(self, context: bpy.types.Context, job: BackgroundJob, status: JobStatus
+                  ) -> str:
+        self._plot()
         settings = context.scene.motionnet_handnet
+        path = self._training.model_path
         if not settings.model_path:
-            settings.model_path = str(job.model_path)
-        return f"{status.message}; model '{job.model_path.name}'"
+            settings.model_path = str(path)
+        return f"{status.message}; model '{path.name}'"
 
 
 class MOTIONNET_OT_cancel_hand_job(bpy.types.Operator):
@@ -826,10 +754,10 @@ class MOTIONNET_OT_cancel_hand_job(bpy.types.Operator):
     bl_label = "Cancel"
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return STATE.job is not None
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         if STATE.job is None:
             self.report({"WARNING"}, "no hand-network job is running")
             return {"CANCELLED"}
@@ -838,14 +766,16 @@ class MOTIONNET_OT_cancel_hand_job(bpy.types.Operator):
 
 
 # -- live -----------------------------------------------------------------------------------
-def _running_simulation():
+def _running_simulation() -> SimulationRunner | None:
     return ACTIVE["runner"]
 
 
-def apply_prediction(context, session) -> dict[str, float]:
+def apply_prediction(context: bpy.types.Context, session: LiveSession) -> dict[str, float]:
     """Show the prediction and route it into the running simulation's device channels."""
     settings = context.scene.motionnet_handnet
     prediction = session.prediction
+    if prediction is None or session.frame is None:
+        return {}  # no step yet
     settings.live_hand_found = prediction.hand_found
     if prediction.progress is not None:
         settings.live_value = min(max(prediction.progress, 0.0), 1.0)
@@ -864,7 +794,6 @@ def apply_prediction(context, session) -> dict[str, float]:
         show_frame(context.scene, session.frame)
         segment_frame(context.scene, prediction.image)
     elif prediction.image is not None:
-
         show_pixels(HAND_IMAGE, prediction.image)
     found = "hand" if prediction.hand_found else "no hand (value held)"
     routed = f" -> {session.predictor.channel}" + (" (simulation)" if runner else "")
@@ -884,17 +813,17 @@ class MOTIONNET_OT_hand_live(bpy.types.Operator):
     frames: bpy.props.IntProperty(name="Frames", default=1, min=1,
                                   description="frames to process when run without a window")
 
-    def _start(self, context):
+    def _start(self, context: bpy.types.Context) -> LiveSession | None:
         settings = context.scene.motionnet_handnet
         if not _check_opencv(self, settings):
             return None
         busy = _synthetic_busy(settings)
         if busy:
-            _fail(self, settings, HandNetSessionError(busy))
+            _fail(self, settings, HandNetPanelError(busy))
             return None
         channel = settings.live_channel
         if channel not in device_channels():
-            _fail(self, settings, HandNetSessionError(f"'{channel}' is not a device channel"))
+            _fail(self, settings, HandNetPanelError(f"'{channel}' is not a device channel"))
             return None
         try:
             source = feed(settings)
@@ -902,9 +831,12 @@ class MOTIONNET_OT_hand_live(bpy.types.Operator):
             first = None
             if settings.source == "SYNTHETIC":  # the synthetic view knows where the hand is
                 first = frames.read()
+                if first is None:
+                    raise HandNetPanelError(f"{source.spec.describe()} gave no frame")
                 _set_center(settings, first.extra["volume_center"])
-            session = LiveSession(model_path(settings), capture_volume(settings), frames,
-                                  channel, settings.live_cutoff, settings.live_follow)
+            session: LiveSession = handnet("jobs").LiveSession(
+                model_path(settings), capture_volume(settings), frames, channel,
+                settings.live_cutoff, settings.live_follow)
             session.pending = first
         except _errors() as error:
             _fail(self, settings, error)
@@ -912,17 +844,18 @@ class MOTIONNET_OT_hand_live(bpy.types.Operator):
         STATE.live, STATE.live_stop = session, False
         return session
 
-    def _step(self, context, session) -> bool:
+    def _step(self, context: bpy.types.Context, session: LiveSession) -> bool:
         settings = context.scene.motionnet_handnet
+        reported: tuple[type[BaseException], ...] = (*_errors(), PhysicsError)
         try:
             session.step()
             apply_prediction(context, session)
-        except (*_errors(), PhysicsError) as error:
+        except reported as error:
             _fail(self, settings, error)
             return False
         return True
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         session = self._start(context)
         if session is None:
             return {"CANCELLED"}
@@ -935,7 +868,7 @@ class MOTIONNET_OT_hand_live(bpy.types.Operator):
         self.report({"INFO"}, context.scene.motionnet_handnet.status)
         return {"FINISHED"}
 
-    def invoke(self, context, event):
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         if STATE.live is not None:  # the button again: stop
             STATE.live_stop = True
             return {"FINISHED"}
@@ -949,8 +882,9 @@ class MOTIONNET_OT_hand_live(bpy.types.Operator):
         manager.modal_handler_add(self)
         return {"RUNNING_MODAL"}
 
-    def modal(self, context, event):
-        if STATE.live_stop or (event.type == "ESC" and event.value == "PRESS"):
+    def modal(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
+        if STATE.live_stop or STATE.live is None or (
+                event.type == "ESC" and event.value == "PRESS"):
             return self._end(context, {"FINISHED"})
         if event.type == "TIMER":
             if not self._step(context, STATE.live):
@@ -958,7 +892,7 @@ class MOTIONNET_OT_hand_live(bpy.types.Operator):
             _redraw(context)
         return {"PASS_THROUGH"}
 
-    def _end(self, context, result):
+    def _end(self, context: bpy.types.Context, result: set[str]) -> set[str]:
         context.window_manager.event_timer_remove(self._timer)
         STATE.live, STATE.live_stop = None, False
         settings = context.scene.motionnet_handnet
@@ -980,7 +914,7 @@ classes = (
 
 
 @bpy.app.handlers.persistent
-def _forget_on_load(*args) -> None:
+def _forget_on_load(*args: object) -> None:
     """Another file: its modal operators are gone, so stop their jobs and forget the frame."""
     STATE.close()
 

@@ -14,10 +14,11 @@ import bpy
 
 from .. import loader
 from ..simulation.operators import ACTIVE
-from .operators import HAND_IMAGE, PLOT_IMAGE, STATE, model_path
+from .operators import HAND_IMAGE, PLOT_IMAGE
+from .session import STATE, model_path
 
 
-def _draw_image(layout, name: str, scale: float) -> None:
+def _draw_image(layout: bpy.types.UILayout, name: str, scale: float) -> None:
     image = bpy.data.images.get(name)
     if image is None:
         return
@@ -28,7 +29,8 @@ def _draw_image(layout, name: str, scale: float) -> None:
                  icon="IMAGE_DATA")
 
 
-def _props(layout, settings, *names: str) -> None:
+def _props(layout: bpy.types.UILayout, settings: bpy.types.PropertyGroup, *names: str
+           ) -> None:
     """The settings `names` one after another in `layout` (an aligned column or row)."""
     for name in names:
         layout.prop(settings, name)
@@ -42,7 +44,7 @@ class _HandPanel:
     bl_options = {"DEFAULT_CLOSED"}
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return getattr(context.scene, "motionnet_handnet", None) is not None
 
 
@@ -55,10 +57,10 @@ class MOTIONNET_PT_handnet(bpy.types.Panel):
     bl_order = 10  # below the simulation panels
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return getattr(context.scene, "motionnet_handnet", None) is not None
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         settings = context.scene.motionnet_handnet
         problem = loader.opencv_problem()
@@ -80,7 +82,7 @@ class MOTIONNET_PT_handnet(bpy.types.Panel):
 class MOTIONNET_PT_handnet_source(_HandPanel, bpy.types.Panel):
     bl_label = "Source"
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         settings = context.scene.motionnet_handnet
         layout.prop(settings, "source", expand=True)
@@ -116,7 +118,7 @@ class MOTIONNET_PT_handnet_source(_HandPanel, bpy.types.Panel):
 class MOTIONNET_PT_handnet_volume(_HandPanel, bpy.types.Panel):
     bl_label = "Capture Volume"
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         settings = context.scene.motionnet_handnet
         layout.operator("motionnet.place_capture_volume", text="Click on the Hand",
@@ -131,7 +133,7 @@ class MOTIONNET_PT_handnet_volume(_HandPanel, bpy.types.Panel):
 class MOTIONNET_PT_handnet_record(_HandPanel, bpy.types.Panel):
     bl_label = "Record"
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         settings = context.scene.motionnet_handnet
         layout.prop(settings, "record_folder")
@@ -144,7 +146,7 @@ class MOTIONNET_PT_handnet_record(_HandPanel, bpy.types.Panel):
 class MOTIONNET_PT_handnet_dataset(_HandPanel, bpy.types.Panel):
     bl_label = "Data Set"
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         settings = context.scene.motionnet_handnet
         layout.prop(settings, "dataset_source", expand=True)
@@ -162,7 +164,7 @@ class MOTIONNET_PT_handnet_dataset(_HandPanel, bpy.types.Panel):
 class MOTIONNET_PT_handnet_network(_HandPanel, bpy.types.Panel):
     bl_label = "Network"
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         settings = context.scene.motionnet_handnet
         _props(layout.column(align=True), settings, "features", "hidden", "classes",
@@ -174,7 +176,7 @@ class MOTIONNET_PT_handnet_network(_HandPanel, bpy.types.Panel):
 class MOTIONNET_PT_handnet_training(_HandPanel, bpy.types.Panel):
     bl_label = "Training"
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         settings = context.scene.motionnet_handnet
         _props(layout.column(align=True), settings, "learning_rate", "momentum",
@@ -199,7 +201,7 @@ class MOTIONNET_PT_handnet_training(_HandPanel, bpy.types.Panel):
 class MOTIONNET_PT_handnet_live(_HandPanel, bpy.types.Panel):
     bl_label = "Live"
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         settings = context.scene.motionnet_handnet
         layout.label(text=f"model: {model_path(settings).name}")

@@ -9,6 +9,7 @@ sits 1.5 m behind the world origin looking along +y, upright (camera y down is w
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import bpy
 import numpy as np
@@ -30,7 +31,7 @@ CUBE_EDGES = ((0, 1), (2, 3), (4, 5), (6, 7), (0, 2), (1, 3), (4, 6), (5, 7), (0
               (2, 6), (3, 7))
 
 
-def _collection(scene) -> bpy.types.Collection:
+def _collection(scene: bpy.types.Scene) -> bpy.types.Collection:
     collection = bpy.data.collections.get(COLLECTION)
     if collection is None:
         collection = bpy.data.collections.new(COLLECTION)
@@ -39,7 +40,8 @@ def _collection(scene) -> bpy.types.Collection:
     return collection
 
 
-def _object(scene, name: str, data, parent=None) -> bpy.types.Object:
+def _object(scene: bpy.types.Scene, name: str, data: bpy.types.ID | None,
+            parent: bpy.types.Object | None = None) -> bpy.types.Object:
     obj = bpy.data.objects.get(name)
     if obj is None:
         obj = bpy.data.objects.new(name, data)
@@ -52,7 +54,7 @@ def _object(scene, name: str, data, parent=None) -> bpy.types.Object:
     return obj
 
 
-def camera_rig(scene) -> bpy.types.Object:
+def camera_rig(scene: bpy.types.Scene) -> bpy.types.Object:
     """The sensor empty (created on first use where the user has not put one)."""
     created = bpy.data.objects.get(CAMERA_OBJECT) is None
     rig = _object(scene, CAMERA_OBJECT, None)
@@ -64,14 +66,14 @@ def camera_rig(scene) -> bpy.types.Object:
     return rig
 
 
-def depth_object(scene) -> bpy.types.Object:
+def depth_object(scene: bpy.types.Scene) -> bpy.types.Object:
     """The mesh object showing the depth frame (a child of the sensor empty)."""
     obj = bpy.data.objects.get(MESH_OBJECT)
     mesh = obj.data if obj is not None else bpy.data.meshes.new(MESH_OBJECT)
     return _object(scene, MESH_OBJECT, mesh, camera_rig(scene))
 
 
-def cube_object(scene) -> bpy.types.Object:
+def cube_object(scene: bpy.types.Scene) -> bpy.types.Object:
     """The capture volume as a wire cube: a unit cube scaled to the size, at the centre."""
     obj = bpy.data.objects.get(CUBE_OBJECT)
     if obj is not None:
@@ -85,7 +87,7 @@ def cube_object(scene) -> bpy.types.Object:
     return obj
 
 
-def set_depth_mesh(obj, vertices: np.ndarray, triangles: np.ndarray) -> None:
+def set_depth_mesh(obj: bpy.types.Object, vertices: np.ndarray, triangles: np.ndarray) -> None:
     """Replace the mesh's geometry with these vertices (camera frame) and triangles.
 
     Positions and corner vertices go through the generic attributes ("position",
@@ -106,7 +108,7 @@ def set_depth_mesh(obj, vertices: np.ndarray, triangles: np.ndarray) -> None:
     mesh.update()
 
 
-def set_hand_vertices(obj, inside: np.ndarray) -> None:
+def set_hand_vertices(obj: bpy.types.Object, inside: np.ndarray) -> None:
     """Mark the segmented vertices: a boolean attribute and a colour the viewport can show."""
     mesh = obj.data
     inside = np.asarray(inside, bool)
@@ -125,7 +127,7 @@ def set_hand_vertices(obj, inside: np.ndarray) -> None:
     mesh.update()
 
 
-def hand_vertices(obj) -> np.ndarray:
+def hand_vertices(obj: bpy.types.Object) -> np.ndarray:
     """The segmentation mark of every vertex (bool array)."""
     mesh = obj.data
     attribute = mesh.attributes.get(HAND_ATTRIBUTE)
@@ -135,7 +137,7 @@ def hand_vertices(obj) -> np.ndarray:
     return values
 
 
-def mesh_arrays(obj) -> tuple[np.ndarray, np.ndarray]:
+def mesh_arrays(obj: bpy.types.Object) -> tuple[np.ndarray, np.ndarray]:
     """The mesh's vertices (n, 3) and triangles (m, 3), read back with foreach_get."""
     mesh = obj.data
     vertices = np.empty(3 * len(mesh.vertices), np.float32)
@@ -145,12 +147,14 @@ def mesh_arrays(obj) -> tuple[np.ndarray, np.ndarray]:
     return vertices.reshape(-1, 3), loops.reshape(-1, 3)
 
 
-def place_cube(obj, center, size: float) -> None:
+def place_cube(obj: bpy.types.Object, center: Sequence[float], size: float) -> None:
     obj.location = tuple(float(c) for c in center)
     obj.scale = (float(size),) * 3
 
 
-def pick_on_mesh(obj, origin_world, direction_world, depsgraph) -> tuple | None:
+def pick_on_mesh(obj: bpy.types.Object, origin_world: Sequence[float],
+                 direction_world: Sequence[float], depsgraph: bpy.types.Depsgraph
+                 ) -> tuple[float, ...] | None:
     """Where a world-space ray first hits the depth mesh, in camera coordinates, or None."""
     inverse = obj.matrix_world.inverted()
     origin = inverse @ Vector(origin_world)

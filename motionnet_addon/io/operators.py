@@ -21,28 +21,29 @@ from ..nodes.convert import graph_to_tree, tree_to_graph
 from ..nodes.identity import TREE_IDNAME
 
 
-def export_tree(tree, path: str, fps: float | None = None) -> None:
+def export_tree(tree: bpy.types.NodeTree, path: str, fps: float | None = None) -> None:
     save(tree_to_graph(tree, fps), path)
 
 
-def import_controller(path: str, fps: float | None = None):
+def import_controller(path: str, fps: float | None = None) -> bpy.types.NodeTree:
     """A new tree from a controller file; FormatError (with its JSON path) or OSError if it
     cannot be read, in which case nothing was created."""
 
     return graph_to_tree(load(path), fps)
 
 
-def show_controller(context, tree, use_as_controller: bool = True) -> None:
+def show_controller(context: bpy.types.Context, tree: bpy.types.NodeTree,
+                    use_as_controller: bool = True) -> None:
     """Make a new tree the scene's controller (its curves show on the character) and show it
     in the node editor the operator runs in."""
     if use_as_controller:
         context.scene.motionnet.tree = tree
     space = getattr(context, "space_data", None)
-    if getattr(space, "tree_type", "") == TREE_IDNAME:
+    if space is not None and getattr(space, "tree_type", "") == TREE_IDNAME:
         space.node_tree = tree
 
 
-def _context_tree(context):
+def _context_tree(context: bpy.types.Context) -> bpy.types.NodeTree | None:
     space = getattr(context, "space_data", None)
     tree = getattr(space, "edit_tree", None)
     if tree is not None and tree.bl_idname == TREE_IDNAME and not tree.is_group:
@@ -57,7 +58,7 @@ class JsonFile:
     filter_glob: bpy.props.StringProperty(default="*.json", options={"HIDDEN"})
 
 
-def save_reported(operator, save: Callable[[], str],
+def save_reported(operator: bpy.types.Operator, save: Callable[[], str],
                   errors: tuple[type[BaseException], ...], failure: str) -> set[str]:
     """Run `save`, which returns what it wrote; one of `errors` is reported after `failure`
     and cancels, so every export reports its outcome the same way."""
@@ -77,11 +78,12 @@ class MOTIONNET_OT_export_controller(JsonFile, bpy.types.Operator, ExportHelper)
     bl_label = "Export MotionNet Controller"
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return _context_tree(context) is not None
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         tree = _context_tree(context)
+        assert tree is not None  # poll
 
         def save() -> str:
             export_tree(tree, self.filepath)
@@ -101,7 +103,7 @@ class MOTIONNET_OT_import_controller(JsonFile, bpy.types.Operator, ImportHelper)
         name="Use as Controller", default=True,
         description="make it the scene's controller (its curves show on the character)")
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         try:
             tree = import_controller(self.filepath)
         except FormatError as error:
@@ -116,12 +118,12 @@ class MOTIONNET_OT_import_controller(JsonFile, bpy.types.Operator, ImportHelper)
         return {"FINISHED"}
 
 
-def _export_menu(self, context) -> None:
+def _export_menu(self: bpy.types.Menu, context: bpy.types.Context) -> None:
     self.layout.operator(MOTIONNET_OT_export_controller.bl_idname,
                          text="MotionNet Controller (.json)")
 
 
-def _import_menu(self, context) -> None:
+def _import_menu(self: bpy.types.Menu, context: bpy.types.Context) -> None:
     self.layout.operator(MOTIONNET_OT_import_controller.bl_idname,
                          text="MotionNet Controller (.json)")
 

@@ -14,6 +14,8 @@ from __future__ import annotations
 import bpy
 from bpy_extras.io_utils import ImportHelper
 
+from ...physics.mocap import CMU_MAP, CMU_SCALE, PRESETS, driven_bodies, map_from_json, map_to_json
+from ...physics.mocap import MocapError as PureMocapError
 from ..errors import MotionNetError
 from ..ui import list_ops
 from . import retarget as mocap
@@ -21,30 +23,30 @@ from . import retarget as mocap
 _syncing = False
 
 
-def _store_rows(owner) -> None:
+def _store_rows(owner: bpy.types.PropertyGroup) -> None:
     """The JSON follows the rows (rows with an empty name are not in it yet)."""
     global _syncing
     pairs = {item.joint: item.body for item in owner.items if item.joint and item.body}
     _syncing = True
     try:
-        owner.json = mocap.map_to_json(pairs)
+        owner.json = map_to_json(pairs)
     finally:
         _syncing = False
 
 
-def _rows_changed(self, context) -> None:
+def _rows_changed(self: bpy.types.PropertyGroup, context: bpy.types.Context) -> None:
     if not _syncing:
         _store_rows(self.id_data.motionnet_retarget)
 
 
-def _json_changed(self, context) -> None:
+def _json_changed(self: bpy.types.PropertyGroup, context: bpy.types.Context) -> None:
     """The JSON was set: the rows follow, when it parses (a broken map is reported on use)."""
     global _syncing
     if _syncing:
         return
     try:
-        mapping = mocap.map_from_json(self.json) if self.json.strip() else {}
-    except mocap.MocapError:
+        mapping = map_from_json(self.json) if self.json.strip() else {}
+    except PureMocapError:
         return
     _syncing = True
     try:
@@ -85,8 +87,10 @@ class MotionNetMocapSettings(bpy.types.PropertyGroup):
 class MOTIONNET_UL_retarget(bpy.types.UIList):
     """BVH joint -> body rows; a body the character lacks, or one used twice, shows red."""
 
-    def draw_item(self, context, layout, data, item, icon, active_data, active_property,
-                  index=0, flt_flag=0) -> None:
+    def draw_item(self, context: bpy.types.Context, layout: bpy.types.UILayout,
+                  data: bpy.types.PropertyGroup, item: bpy.types.PropertyGroup, icon: int,
+                  active_data: bpy.types.PropertyGroup, active_property: str, index: int = 0,
+                  flt_flag: int = 0) -> None:
         obj = data.id_data
         bodies = obj.data.bones if obj.type == "ARMATURE" else None
         earlier = list(data.items)[:index]
@@ -103,22 +107,23 @@ class MOTIONNET_UL_retarget(bpy.types.UIList):
             body.prop(item, "body", text="")
 
 
-def _character(context):
+def _character(context: bpy.types.Context) -> bpy.types.Object | None:
     return context.scene.motionnet.character
 
 
-def _retarget_owner(context):
+def _retarget_owner(context: bpy.types.Context) -> bpy.types.PropertyGroup | None:
     obj = _character(context)
     return obj.motionnet_retarget if obj is not None else None
 
 
-def _start_from_preset(context, owner) -> None:
+def _start_from_preset(context: bpy.types.Context, owner: bpy.types.PropertyGroup) -> None:
     """An empty map starts from the preset the imports use."""
     if not owner.json.strip():
-        mocap.set_retarget_map(owner.id_data, mocap.CMU_MAP)
+        mocap.set_retarget_map(owner.id_data, CMU_MAP)
 
 
-def _store_after_edit(context, owner, action: str) -> None:
+def _store_after_edit(context: bpy.types.Context, owner: bpy.types.PropertyGroup,
+                      action: str) -> None:
     if action != "ADD":  # a new row is empty: it joins the JSON once it is filled in
         _store_rows(owner)
 
@@ -144,15 +149,17 @@ class MOTIONNET_OT_retarget_map_preset(bpy.types.Operator):
     preset: bpy.props.EnumProperty(
         name="Preset", description="which BVH skeleton's joint names the map is filled with "
         "(it replaces the current rows)", items=[(key, label, f"BVH joint names of {label}")
-                              for key, (label, _) in mocap.PRESETS.items()])
+                              for key, (label, _) in PRESETS.items()])
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return _character(context) is not None
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         obj = _character(context)
-        label, mapping = mocap.PRESETS[self.preset]
+        if obj is None:  # poll rules it out
+            return {"CANCELLED"}
+        label, mapping = PRESETS[self.preset]
         mocap.set_retarget_map(obj, mapping)
         self.report({"INFO"}, f"'{obj.name}': retarget map set to {label}")
         return {"FINISHED"}
@@ -169,7 +176,7 @@ class MOTIONNET_OT_import_mocap(bpy.types.Operator, ImportHelper):
     filename_ext = ".bvh"
     filter_glob: bpy.props.StringProperty(default="*.bvh", options={"HIDDEN"})
     scale: bpy.props.FloatProperty(
-        name="Scale", default=mocap.CMU_SCALE, min=1e-6, soft_max=1.0, precision=6,
+        name="Scale", default=CMU_SCALE, min=1e-6, soft_max=1.0, precision=6,
         description="metres per BVH unit: 0.056444 for CMU (inches / 0.45), 0.0254 for "
         "inches, 0.01 for centimetres")
     joints: bpy.props.EnumProperty(
@@ -210,7 +217,7 @@ class MOTIONNET_OT_import_mocap(bpy.types.Operator, ImportHelper):
         description="leave the armature Blender's importer made in the scene")
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         settings = context.scene.motionnet
         if settings.character is None or settings.tree is None:
             cls.poll_message_set("choose a character and a controller in the MotionNet panel")
@@ -220,7 +227,7 @@ class MOTIONNET_OT_import_mocap(bpy.types.Operator, ImportHelper):
             return False
         return True
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         layout.use_property_split = True
         layout.prop(self, "scale")
@@ -236,13 +243,13 @@ class MOTIONNET_OT_import_mocap(bpy.types.Operator, ImportHelper):
         layout.prop(self, "into")
         layout.prop(self, "keep_armature")
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         window_manager = context.window_manager
         window_manager.progress_begin(0, 1)
         try:
             result = mocap.import_mocap(
                 context, self.filepath,
-                bodies=mocap.driven_bodies(sorted(self.joints), self.bodies),
+                bodies=driven_bodies(sorted(self.joints), self.bodies),
                 scale=self.scale, frames=(self.frame_first, self.frame_last),
                 rate=self.sample_rate, start=self.start_time, stiffness=self.stiffness,
                 compensate_lag=self.compensate_lag, into=self.into,
@@ -252,8 +259,8 @@ class MOTIONNET_OT_import_mocap(bpy.types.Operator, ImportHelper):
             return {"CANCELLED"}
         finally:
             window_manager.progress_end()
-        space = getattr(context, "space_data", None)
-        if getattr(space, "tree_type", "") == "MotionNetTree":
+        space: bpy.types.Space | None = getattr(context, "space_data", None)
+        if space is not None and getattr(space, "tree_type", "") == "MotionNetTree":
             space.node_tree = result.tree
         text = result.summary()
         context.scene.motionnet_mocap.status = text
@@ -271,7 +278,7 @@ class MOTIONNET_PT_mocap(bpy.types.Panel):
     bl_order = 10  # after the panels of panels.py (order 0), though registered before them
     bl_options = {"DEFAULT_CLOSED"}
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         obj = _character(context)
         if obj is None:
@@ -296,7 +303,7 @@ class MOTIONNET_PT_mocap(bpy.types.Panel):
             layout.label(text=status)
 
 
-def _import_menu(self, context) -> None:
+def _import_menu(self: bpy.types.Menu, context: bpy.types.Context) -> None:
     self.layout.operator(MOTIONNET_OT_import_mocap.bl_idname,
                          text="MotionNet Motion Capture (.bvh)")
 

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Iterable
+from typing import cast
 
 import bpy
 
@@ -29,6 +31,7 @@ from ...node_tree.graph import (
     Frame,
     Graph,
     Group,
+    Layout,
     Link,
     Node,
     Reroute,
@@ -52,10 +55,11 @@ from .identity import (
 LAYOUT_DX, LAYOUT_DY = 260.0, 200.0
 LAYOUT_IDNAMES = ("NodeFrame", "NodeReroute")
 DOUBLE_LINK = "motionnet_double_link"  # marks the reroute that carries a repeated link
+_Interface = tuple[tuple[str, str], ...]  # a group's (name, kind) sockets
 
 
 # -- tree -> Graph ---------------------------------------------------------------------------
-def tree_to_graph(tree, fps: float | None = None) -> Graph:
+def tree_to_graph(tree: bpy.types.NodeTree, fps: float | None = None) -> Graph:
     """The controller as plain data; its groups (and theirs) included."""
     ctx = node_props.Context(fcurves.scene_fps() if fps is None else fps)
     graph = Graph(name=tree.controller_name if not tree.is_group else node_props.group_name(tree),
@@ -76,9 +80,9 @@ def tree_to_graph(tree, fps: float | None = None) -> Graph:
     return graph
 
 
-def _groups_of(tree) -> list:
+def _groups_of(tree: bpy.types.NodeTree) -> list[bpy.types.NodeTree]:
     """The group trees a controller carries or uses, nested ones included, each once."""
-    found: list = []
+    found: list[bpy.types.NodeTree] = []
     pending = deque([tree])
     while pending:
         current = pending.popleft()
@@ -92,7 +96,7 @@ def _groups_of(tree) -> list:
     return found
 
 
-def _read_body(tree, ctx: node_props.Context, graph: Graph) -> None:
+def _read_body(tree: bpy.types.NodeTree, ctx: node_props.Context, graph: Graph) -> None:
     """The tree's nodes, links, frames and reroutes into `graph`."""
     members: dict[str, list[str]] = {}
     for node in tree.nodes:
@@ -130,7 +134,8 @@ def _read_body(tree, ctx: node_props.Context, graph: Graph) -> None:
                                 link.to_socket.identifier, via))
 
 
-def _through_reroutes(link) -> tuple[object, tuple[str, ...]]:
+def _through_reroutes(link: bpy.types.NodeLink
+                      ) -> tuple[bpy.types.NodeSocket | None, tuple[str, ...]]:
     """The real output socket feeding `link` (None: unfed), following reroutes upstream, and
     the reroutes passed, in order from that socket to the link's target."""
     socket = link.from_socket
@@ -146,14 +151,15 @@ def _through_reroutes(link) -> tuple[object, tuple[str, ...]]:
 
 
 # -- Graph -> tree ---------------------------------------------------------------------------
-def graph_to_tree(graph: Graph, fps: float | None = None, name: str | None = None):
+def graph_to_tree(graph: Graph, fps: float | None = None,
+                  name: str | None = None) -> bpy.types.NodeTree:
     """A new MotionNet tree (and group trees) for `graph`.
 
     On any failure everything created so far is removed again and the error re-raised, so a
     failed conversion leaves the file as it was.
     """
     ctx = node_props.Context(fcurves.scene_fps() if fps is None else fps)
-    created: list = []
+    created: list[bpy.types.NodeTree] = []
     try:
         with updates_suspended():
             for group_name in _group_order(graph):
@@ -175,7 +181,8 @@ def graph_to_tree(graph: Graph, fps: float | None = None, name: str | None = Non
     return tree
 
 
-def _make_group_tree(group: Group, ctx: node_props.Context, created: list):
+def _make_group_tree(group: Group, ctx: node_props.Context,
+                     created: list[bpy.types.NodeTree]) -> bpy.types.NodeTree:
     group_tree = _new_tree(group.name, created)
     group_tree.is_group = True
     group_tree.group_name = group.name
@@ -185,7 +192,7 @@ def _make_group_tree(group: Group, ctx: node_props.Context, created: list):
     return group_tree
 
 
-def group_of_tree(group_tree, fps: float | None = None) -> Group:
+def group_of_tree(group_tree: bpy.types.NodeTree, fps: float | None = None) -> Group:
     """A group tree as the Group a controller's `groups` would hold."""
     ctx = node_props.Context(fcurves.scene_fps() if fps is None else fps)
     inner = Graph()
@@ -195,8 +202,9 @@ def group_of_tree(group_tree, fps: float | None = None) -> Group:
                  group_interface(group_tree, "GroupOutput"), group_tree.description)
 
 
-def insert_group(tree, graph: Graph, group_name: str, location=(0.0, 0.0),
-                 fps: float | None = None):
+def insert_group(tree: bpy.types.NodeTree, graph: Graph, group_name: str,
+                 location: tuple[float, float] = (0.0, 0.0),
+                 fps: float | None = None) -> bpy.types.Node:
     """Add a Group node for `graph.groups[group_name]` to `tree`, with the group trees it needs.
 
     A group tree already in the file under the same name is used when it holds the same
@@ -208,7 +216,7 @@ def insert_group(tree, graph: Graph, group_name: str, location=(0.0, 0.0),
     ctx = node_props.Context(fcurves.scene_fps() if fps is None else fps)
     existing = {node_props.group_name(t): t for t in bpy.data.node_groups
                 if t.bl_idname == TREE_IDNAME and t.is_group}
-    created: list = []
+    created: list[bpy.types.NodeTree] = []
     node = None
     try:
         with updates_suspended():
@@ -249,8 +257,9 @@ def _renamed_group(group: Group, renamed: dict[str, str]) -> Group:
     for node in inner.nodes:
         if node.kind == "Group" and node.properties.get("group") in renamed:
             node.properties["group"] = renamed[node.properties["group"]]
-    return Group(group.name, inner, tuple(map(tuple, group.inputs)),
-                 tuple(map(tuple, group.outputs)), group.description)
+    # (name, kind) pairs, made tuples where JSON gave lists: the type map(tuple) cannot tell
+    return Group(group.name, inner, cast(_Interface, tuple(map(tuple, group.inputs))),
+                 cast(_Interface, tuple(map(tuple, group.outputs))), group.description)
 
 
 def _same_group(a: Group, b: Group) -> bool:
@@ -270,7 +279,7 @@ def _same_group(a: Group, b: Group) -> bool:
     return plain(a) == plain(b)
 
 
-def remove_trees(trees) -> None:
+def remove_trees(trees: Iterable[bpy.types.NodeTree]) -> None:
     """Remove trees and their curve actions (undoing a failed conversion or import)."""
     for tree in trees:
         try:
@@ -282,7 +291,7 @@ def remove_trees(trees) -> None:
             bpy.data.actions.remove(action)
 
 
-def _new_tree(name: str, created: list):
+def _new_tree(name: str, created: list[bpy.types.NodeTree]) -> bpy.types.NodeTree:
     tree = bpy.data.node_groups.new(name, TREE_IDNAME)
     created.append(tree)
     return tree
@@ -311,7 +320,7 @@ def _group_order(graph: Graph) -> list[str]:
     return order
 
 
-def _fill(tree, graph: Graph, ctx: node_props.Context) -> None:
+def _fill(tree: bpy.types.NodeTree, graph: Graph, ctx: node_props.Context) -> None:
     """Add the graph's nodes, links, frames and reroutes to an empty tree."""
     layout = pruned_layout(graph)
     made = []
@@ -322,7 +331,8 @@ def _fill(tree, graph: Graph, ctx: node_props.Context) -> None:
                                   nodes=(node.id,))
         made.append(tree.nodes.new(node_idname(kind.name)))
         made[-1].name = f"\x01{index}"  # placeholder, so no id collides with a default name
-    frames, reroutes = [], []
+    frames: list[bpy.types.Node] = []
+    reroutes: list[bpy.types.Node] = []
     for items, idname, made_here, mark in ((layout.frames, "NodeFrame", frames, "\x02"),
                                            (layout.reroutes, "NodeReroute", reroutes, "\x03")):
         for index, _ in enumerate(items):
@@ -345,8 +355,9 @@ def _fill(tree, graph: Graph, ctx: node_props.Context) -> None:
                 tree, fcurves.curve_title(blender_node), keep=blender_node.curve_name)
         node_props.write_properties(blender_node, KINDS[node.kind], node.properties, ctx)
     by_id = {node.id: blender_node for blender_node, node in zip(made, graph.nodes, strict=True)}
-    for blender_node, item in [*zip(frames, layout.frames, strict=True),
-                               *zip(reroutes, layout.reroutes, strict=True)]:
+    named: list[tuple[bpy.types.Node, Frame | Reroute]] = [
+        *zip(frames, layout.frames, strict=True), *zip(reroutes, layout.reroutes, strict=True)]
+    for blender_node, item in named:
         blender_node.name = item.id
         if blender_node.name != item.id:
             raise ConversionError(f"frame or reroute id '{item.id}' cannot be a Blender node "
@@ -409,7 +420,7 @@ def _check_step_frames(node: Node, fps: float) -> None:
                                   f"further apart", nodes=(node.id,))
 
 
-def _parent(layout, by_id: dict, frame_by_id: dict, reroute_by_id: dict) -> None:
+def _parent(layout: Layout, by_id: dict, frame_by_id: dict, reroute_by_id: dict) -> None:
     """Put nodes, reroutes and frames in their frames, keeping every absolute location.
 
     Blender stores a parented node's `location` relative to its frame; `location_absolute`
@@ -434,7 +445,8 @@ def _parent(layout, by_id: dict, frame_by_id: dict, reroute_by_id: dict) -> None
         node.location_absolute = location
 
 
-def _socket(by_id: dict, node_id: str, socket: str, side: str, link: Link):
+def _socket(by_id: dict, node_id: str, socket: str, side: str,
+            link: Link) -> bpy.types.NodeSocket:
     node = by_id.get(node_id)
     if node is None:
         raise ConversionError(f"link {link.describe()}: no node '{node_id}'", nodes=(node_id,))
@@ -454,7 +466,8 @@ def _layout(graph: Graph, by_id: dict) -> None:
     if len(placed) == len(graph.nodes):
         return
     # a node's location is its top-left corner: start a node height below the lowest one
-    top = min((node.location[1] for node in placed), default=2 * LAYOUT_DY) - 2 * LAYOUT_DY
+    top = min((node.location[1] for node in placed if node.location is not None),
+              default=2 * LAYOUT_DY) - 2 * LAYOUT_DY
     depth = {node.id: 0 for node in graph.nodes}
     for _ in range(len(graph.nodes)):
         changed = False

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
+from typing import Literal, cast, overload
 
 import bpy
 import numpy as np
@@ -25,10 +26,11 @@ from ...node_tree.spline import INTERPOLATIONS, CyclesModifier, Keyframe, Spline
 from ...node_tree.text import excerpt
 from ..errors import ConversionError
 
+_Handle = tuple[float, float]
 _KEY_ENUMS = ("interpolation", "handle_left_type", "handle_right_type", "easing")
 
 
-def scene_fps(scene=None) -> float:
+def scene_fps(scene: bpy.types.Scene | None = None) -> float:
     """Frames per second of `scene` (the context scene by default), fps_base included."""
     scene = scene if scene is not None else bpy.context.scene
     if scene is None:
@@ -41,19 +43,20 @@ def data_path(curve_name: str, index: int) -> str:
     return f'["{curve_name}_{index}"]'
 
 
-def property_name(fcurve) -> str:
+def property_name(fcurve: bpy.types.FCurve) -> str:
     """The custom property name inside an F-curve's data path `["<name>"]` ("" if other)."""
     path = fcurve.data_path
     return path[2:-2] if path.startswith('["') and path.endswith('"]') else ""
 
 
-def curve_name_of(fcurve) -> str:
+def curve_name_of(fcurve: bpy.types.FCurve) -> str:
     """The curve name of a MotionNet F-curve: its property name without the `_<index>`."""
     return property_name(fcurve).rpartition("_")[0]
 
 
 # -- the tree's action -------------------------------------------------------------------
-def tree_action(tree, create: bool = False):
+def tree_action(tree: bpy.types.NodeTree, create: bool = False
+                ) -> tuple[bpy.types.Action | None, bpy.types.ActionSlot | None]:
     """(action, slot) holding the tree's curves; (None, None) if it has none and not `create`."""
     action = tree.motionnet_action
     if action is None:
@@ -69,7 +72,8 @@ def tree_action(tree, create: bool = False):
     return action, slot
 
 
-def _ensure_channelbag_for_slot(action, slot):
+def _ensure_channelbag_for_slot(action: bpy.types.Action, slot: bpy.types.ActionSlot
+                                ) -> bpy.types.ActionChannelbag:
     """Blender 4.4/4.5 lack `anim_utils.action_ensure_channelbag_for_slot` (added in 5.0);
     this is its body: the first layer's first keyframe strip, made if missing."""
     layer = action.layers[0] if len(action.layers) else action.layers.new("Layer")
@@ -81,7 +85,20 @@ ensure_channelbag_for_slot = getattr(anim_utils, "action_ensure_channelbag_for_s
                                      _ensure_channelbag_for_slot)
 
 
-def channelbag(tree, create: bool = False):
+@overload
+def channelbag(tree: bpy.types.NodeTree, create: Literal[True]) -> bpy.types.ActionChannelbag:
+    ...
+
+
+@overload
+def channelbag(tree: bpy.types.NodeTree, create: bool = False
+               ) -> bpy.types.ActionChannelbag | None:
+    ...
+
+
+def channelbag(tree: bpy.types.NodeTree, create: bool = False
+               ) -> bpy.types.ActionChannelbag | None:
+    """The channelbag holding the tree's F-curves; None if it has none and not `create`."""
     action, slot = tree_action(tree, create)
     if slot is None:
         return None
@@ -90,12 +107,12 @@ def channelbag(tree, create: bool = False):
     return anim_utils.action_get_channelbag_for_slot(action, slot)
 
 
-def node_fcurves(tree, curve_name: str) -> list:
+def node_fcurves(tree: bpy.types.NodeTree, curve_name: str) -> list[bpy.types.FCurve]:
     """The node's F-curves, component 0, 1, ... (stops at the first missing index)."""
     bag = channelbag(tree)
     if bag is None or not curve_name:
         return []
-    curves = []
+    curves: list[bpy.types.FCurve] = []
     while True:
         fcurve = bag.fcurves.find(data_path(curve_name, len(curves)), index=0)
         if fcurve is None:
@@ -103,7 +120,7 @@ def node_fcurves(tree, curve_name: str) -> list:
         curves.append(fcurve)
 
 
-def component_fcurves(tree, curve_name: str) -> dict[int, object]:
+def component_fcurves(tree: bpy.types.NodeTree, curve_name: str) -> dict[int, bpy.types.FCurve]:
     """Every F-curve `["<curve_name>_<i>"]` (array index 0) of the tree's action, by i: unlike
     `node_fcurves` it sees past a missing component."""
     bag = channelbag(tree)
@@ -117,7 +134,7 @@ def component_fcurves(tree, curve_name: str) -> dict[int, object]:
     return found
 
 
-def node_curves(node, components: tuple[int, ...]) -> list:
+def node_curves(node: bpy.types.Node, components: tuple[int, ...]) -> list[bpy.types.FCurve]:
     """The F-curves a Trajectory (components (1, 3)) or StepFunction ((1,)) node reads.
 
     A missing component (a vector without its y curve) or no curve at all (deleted, or its
@@ -153,7 +170,7 @@ def _component_text(curve_name: str, index: int, components: int) -> str:
     return f"curve {excerpt(data_path(curve_name, index))}{axis}"
 
 
-def _group_fcurves(tree, node) -> list:
+def _group_fcurves(tree: bpy.types.NodeTree, node: bpy.types.Node) -> list[bpy.types.FCurve]:
     """F-curves in the Graph Editor group named after the node (its label or its name)."""
     bag = channelbag(tree)
     names = {node.name, node.label}
@@ -161,7 +178,7 @@ def _group_fcurves(tree, node) -> list:
         if bag is not None else []
 
 
-def remove_node_fcurves(tree, curve_name: str) -> None:
+def remove_node_fcurves(tree: bpy.types.NodeTree, curve_name: str) -> None:
     bag = channelbag(tree)
     if bag is None:
         return
@@ -174,7 +191,7 @@ def curve_base(wanted: str) -> str:
     return "mn_" + "".join(c if c.isalnum() or c in "_-" else "_" for c in wanted)[:40]
 
 
-def unique_curve_name(tree, wanted: str, keep: str = "") -> str:
+def unique_curve_name(tree: bpy.types.NodeTree, wanted: str, keep: str = "") -> str:
     """A curve name for `wanted` (a node's label or name) that no F-curve of the tree's action
     and no other node uses yet (orphans are never adopted); `keep` is the asking node's own
     current name, which it may keep."""
@@ -193,19 +210,19 @@ def unique_curve_name(tree, wanted: str, keep: str = "") -> str:
     return name
 
 
-def curve_title(node) -> str:
+def curve_title(node: bpy.types.Node) -> str:
     """What a node's curves are named after in the Graph Editor: its label, else its name."""
     return node.label or node.name
 
 
-def names_curves_after(node) -> bool:
+def names_curves_after(node: bpy.types.Node) -> bool:
     """Whether the node's curve name is its title's (`mn_<label>` or `mn_<label>.<n>`)."""
     base = curve_base(curve_title(node))
     name = node.curve_name
     return name == base or (name.startswith(base + ".") and name[len(base) + 1:].isdigit())
 
 
-def rename_node_curves(node) -> None:
+def rename_node_curves(node: bpy.types.Node) -> None:
     """Name the node's F-curves after its label, unique in the tree, and keep them in the
     Graph Editor group of that label; the custom properties of characters showing them
     follow. Old names stay readable: a node finds its curves by the `curve_name` it stores,
@@ -223,12 +240,15 @@ def rename_node_curves(node) -> None:
         _rename_properties(tree, old, new, found)
     title = curve_title(node)
     bag = channelbag(tree)
+    if bag is None:  # no action, so no curves: `found` is empty
+        return
     for fcurve in found.values():
         if fcurve.group is None or fcurve.group.name != title:
             fcurve.group = bag.groups.get(title) or bag.groups.new(title)
 
 
-def _rename_properties(tree, old: str, new: str, indices) -> None:
+def _rename_properties(tree: bpy.types.NodeTree, old: str, new: str,
+                       indices: Iterable[int]) -> None:
     """Move the custom properties `<old>_<i>` of the characters showing the tree's curves."""
     action = tree.motionnet_action
     for obj in bpy.data.objects if action is not None else ():
@@ -242,14 +262,15 @@ def _rename_properties(tree, old: str, new: str, indices) -> None:
                 del obj[before]
 
 
-def sync_curve_names(tree) -> None:
+def sync_curve_names(tree: bpy.types.NodeTree) -> None:
     """After a label edit or a tree update: curves named and grouped after their labels."""
     for node in tree.nodes:
         if getattr(node, "curve_name", ""):
             rename_node_curves(node)
 
 
-def new_fcurve(tree, curve_name: str, index: int, group: str):
+def new_fcurve(tree: bpy.types.NodeTree, curve_name: str, index: int,
+               group: str) -> bpy.types.FCurve:
     """A new F-curve `["<curve_name>_<index>"]` in the Graph Editor group `group`."""
     bag = channelbag(tree, create=True)
     fcurve = bag.fcurves.new(data_path(curve_name, index), index=0)
@@ -257,7 +278,7 @@ def new_fcurve(tree, curve_name: str, index: int, group: str):
     return fcurve
 
 
-def copy_fcurve(source, target) -> None:
+def copy_fcurve(source: bpy.types.FCurve, target: bpy.types.FCurve) -> None:
     """Copy keys, settings and a Cycles modifier from one F-curve to another (node duplicate)."""
     target.extrapolation = source.extrapolation
     target.auto_smoothing = source.auto_smoothing
@@ -269,7 +290,9 @@ def copy_fcurve(source, target) -> None:
         target.keyframe_points.foreach_set(name, buffer)
     for modifier in source.modifiers:
         if modifier.type == "CYCLES":
-            _write_cycles(target, _read_cycles(source, describe_curve(source)))
+            # not None: `source` has a (Cycles) modifier
+            _write_cycles(target, cast(CyclesModifier,
+                                       _read_cycles(source, describe_curve(source))))
     for name in ("co", "handle_left", "handle_right"):  # last: see write_spline
         buffer = np.empty(2 * len(points), np.float32)
         points.foreach_get(name, buffer)
@@ -282,14 +305,14 @@ def copy_fcurve(source, target) -> None:
 COMPONENT_NAMES = ("x", "y", "z")
 
 
-def describe_node(node) -> str:
+def describe_node(node: bpy.types.Node) -> str:
     """A node as errors name it: its label (what the editor shows), then its name."""
     if node.label and node.label != node.name:
         return f"node {excerpt(node.label)} ({excerpt(node.name)})"
     return f"node {excerpt(node.name)}"
 
 
-def describe_curve(fcurve, components: int = 1) -> str:
+def describe_curve(fcurve: bpy.types.FCurve, components: int = 1) -> str:
     """An F-curve as errors name it: its data path, and its component of a vector."""
     name = f"curve {excerpt(fcurve.data_path)}"
     index = property_index(fcurve)
@@ -303,13 +326,14 @@ def frame_text(frame: float) -> str:
     return f"frame {np.float32(frame)}"
 
 
-def property_index(fcurve) -> int | None:
+def property_index(fcurve: bpy.types.FCurve) -> int | None:
     """The component index `<i>` of a MotionNet F-curve's `["<curve>_<i>"]` (None if other)."""
     text = property_name(fcurve).rpartition("_")[2]
     return int(text) if text.isdigit() and str(int(text)) == text else None
 
 
-def spline_from_fcurve(fcurve, fps: float, where: str = "", components: int = 1) -> Spline:
+def spline_from_fcurve(fcurve: bpy.types.FCurve, fps: float, where: str = "",
+                       components: int = 1) -> Spline:
     """The node_tree Spline of an F-curve, times in seconds, evaluated in frames at `fps`
     (`Spline.frame_rate`) so that it equals `fcurve.evaluate`; ConversionError (naming
     `where`, the curve and the frame) for anything the engine would not follow exactly."""
@@ -360,7 +384,7 @@ def _check_keys(arrays: dict[str, np.ndarray], curve: str) -> None:
                                   f"must be in time order on distinct frames")
 
 
-def check_not_muted(fcurve, curve: str) -> None:
+def check_not_muted(fcurve: bpy.types.FCurve, curve: str) -> None:
     """A muted F-curve is refused, not followed or ignored.
 
     Blender's animation system skips a muted curve (the property keeps its own value) while
@@ -390,15 +414,18 @@ def as_stored(spline: Spline, fps: float) -> Spline:
     def value(number: float) -> float:
         return float(np.float32(number))
 
+    def handle(point: _Handle | None) -> _Handle:
+        made = cast(_Handle, point)  # a made Keyframe's handles are never None
+        return time(made[0]), value(made[1])
+
     keys = tuple(dataclasses.replace(
         key, time=time(key.time), value=value(key.value),
-        handle_left=(time(key.handle_left[0]), value(key.handle_left[1])),
-        handle_right=(time(key.handle_right[0]), value(key.handle_right[1])))
+        handle_left=handle(key.handle_left), handle_right=handle(key.handle_right))
         for key in spline.keyframes)
     return dataclasses.replace(spline, keyframes=keys, frame_rate=fps)
 
 
-def _spline_interpolation(point, curve: str, frame: float) -> str:
+def _spline_interpolation(point: bpy.types.Keyframe, curve: str, frame: float) -> str:
     if point.interpolation not in INTERPOLATIONS:
         raise ConversionError(f"{curve}: the key at {frame_text(frame)} uses "
                               f"{point.interpolation} interpolation; MotionNet trajectories "
@@ -406,7 +433,7 @@ def _spline_interpolation(point, curve: str, frame: float) -> str:
     return point.interpolation
 
 
-def write_spline(fcurve, spline: Spline, fps: float) -> None:
+def write_spline(fcurve: bpy.types.FCurve, spline: Spline, fps: float) -> None:
     """Fill an empty F-curve with `spline` (frames = seconds * fps), without recalculating
     handles: what is written is what the spline holds."""
     keys = spline.keyframes
@@ -416,8 +443,10 @@ def write_spline(fcurve, spline: Spline, fps: float) -> None:
     fcurve.keyframe_points.add(count)
     points = fcurve.keyframe_points
     co = np.array([(k.time * fps, k.value) for k in keys], np.float64)
-    left = np.array([(k.handle_left[0] * fps, k.handle_left[1]) for k in keys], np.float64)
-    right = np.array([(k.handle_right[0] * fps, k.handle_right[1]) for k in keys], np.float64)
+    lefts = [cast(_Handle, k.handle_left) for k in keys]  # a made Keyframe's are never None
+    rights = [cast(_Handle, k.handle_right) for k in keys]
+    left = np.array([(h[0] * fps, h[1]) for h in lefts], np.float64)
+    right = np.array([(h[0] * fps, h[1]) for h in rights], np.float64)
     points.foreach_set("co", co.astype(np.float32).ravel())
     points.foreach_set("handle_left", left.astype(np.float32).ravel())
     points.foreach_set("handle_right", right.astype(np.float32).ravel())
@@ -434,7 +463,7 @@ def write_spline(fcurve, spline: Spline, fps: float) -> None:
     points.foreach_set("handle_right", right.astype(np.float32).ravel())
 
 
-def _read_cycles(fcurve, curve: str) -> CyclesModifier | None:
+def _read_cycles(fcurve: bpy.types.FCurve, curve: str) -> CyclesModifier | None:
     """The curve's Cycles modifier; `curve` (node and curve) names it in errors."""
     modifiers = list(fcurve.modifiers)
     if not modifiers:
@@ -451,7 +480,7 @@ def _read_cycles(fcurve, curve: str) -> CyclesModifier | None:
                           int(first.cycles_after))
 
 
-def _write_cycles(fcurve, cycles: CyclesModifier) -> None:
+def _write_cycles(fcurve: bpy.types.FCurve, cycles: CyclesModifier) -> None:
     modifier = fcurve.modifiers.new("CYCLES")
     modifier.mode_before = cycles.mode_before
     modifier.mode_after = cycles.mode_after
@@ -460,7 +489,8 @@ def _write_cycles(fcurve, cycles: CyclesModifier) -> None:
 
 
 # -- F-curve <-> step function -----------------------------------------------------------
-def steps_from_fcurve(fcurve, fps: float, where: str = "") -> tuple[StepKeys, bool]:
+def steps_from_fcurve(fcurve: bpy.types.FCurve, fps: float,
+                      where: str = "") -> tuple[StepKeys, bool]:
     """(keys, periodic) of a step function's F-curve: (seconds, 0/1) pairs keyed at `fps`
     (`StepKeys.frame_rate`, so the level is Blender's at every tick); periodic is a plain
     endless Cycles modifier.
@@ -508,7 +538,8 @@ def step_frames(keys: Sequence[Sequence[float]], fps: float) -> list[float]:
             np.float32).astype(np.float64).tolist()
 
 
-def write_steps(fcurve, keys: Sequence[Sequence[float]], periodic: bool, fps: float) -> None:
+def write_steps(fcurve: bpy.types.FCurve, keys: Sequence[Sequence[float]], periodic: bool,
+                fps: float) -> None:
     """Fill an empty F-curve with CONSTANT keys at (seconds * fps, level)."""
     fcurve.extrapolation = "CONSTANT"
     fcurve.keyframe_points.add(len(keys))
@@ -522,7 +553,7 @@ def write_steps(fcurve, keys: Sequence[Sequence[float]], periodic: bool, fps: fl
     set_periodic(fcurve, periodic)
 
 
-def set_periodic(fcurve, periodic: bool) -> None:
+def set_periodic(fcurve: bpy.types.FCurve, periodic: bool) -> None:
     cycles = [m for m in fcurve.modifiers if m.type == "CYCLES"]
     if periodic and not cycles:
         _write_cycles(fcurve, CyclesModifier())
@@ -531,11 +562,11 @@ def set_periodic(fcurve, periodic: bool) -> None:
             fcurve.modifiers.remove(modifier)
 
 
-def is_periodic(fcurve) -> bool:
+def is_periodic(fcurve: bpy.types.FCurve) -> bool:
     return any(m.type == "CYCLES" for m in fcurve.modifiers)
 
 
-def frame_range(fcurves) -> tuple[float, float]:
+def frame_range(fcurves: Iterable[bpy.types.FCurve]) -> tuple[float, float]:
     """First and last key frame over some F-curves (for views and defaults)."""
     start, end = math.inf, -math.inf
     for fcurve in fcurves:
@@ -545,7 +576,7 @@ def frame_range(fcurves) -> tuple[float, float]:
 
 
 # -- the character shows the tree's curves -----------------------------------------------
-def assign_to_character(tree, obj) -> None:
+def assign_to_character(tree: bpy.types.NodeTree, obj: bpy.types.Object) -> None:
     """Show the tree's curves on `obj`: its active action and slot, and one custom property
     per curve so the F-curves animate something the user can see."""
     action, slot = tree_action(tree, create=True)

@@ -5,6 +5,7 @@ holds their `update()` calls while a tree is built or converted. Kept apart from
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 from contextlib import contextmanager
 
 import bpy
@@ -16,7 +17,7 @@ _suspended = 0
 
 
 @contextmanager
-def updates_suspended():
+def updates_suspended() -> Iterator[None]:
     """Building or converting a tree calls `update()` for every change; do it once after."""
     global _suspended
     _suspended += 1
@@ -39,11 +40,11 @@ def kind_label(kind_name: str) -> str:
     return re.sub(r"(?<=[a-z])(?=[A-Z])", " ", kind_name)
 
 
-def is_motionnet_node(node) -> bool:
+def is_motionnet_node(node: bpy.types.Node) -> bool:
     return getattr(node, "kind_name", None) in KINDS
 
 
-def group_interface(tree, kind_name: str) -> tuple[tuple[str, str], ...]:
+def group_interface(tree: bpy.types.NodeTree, kind_name: str) -> tuple[tuple[str, str], ...]:
     """The (name, kind) sockets of a group tree's GroupInput or GroupOutput node."""
     for node in tree.nodes:
         if getattr(node, "kind_name", "") == kind_name:
@@ -52,7 +53,7 @@ def group_interface(tree, kind_name: str) -> tuple[tuple[str, str], ...]:
 
 
 # -- tree updates: group sockets, link kinds, errors on nodes ----------------------------
-def motionnet_trees():
+def motionnet_trees() -> list[bpy.types.NodeTree]:
     return [tree for tree in bpy.data.node_groups if tree.bl_idname == TREE_IDNAME]
 
 

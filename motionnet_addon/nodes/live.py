@@ -8,13 +8,17 @@ undo steps behind.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 from ...node_tree.values import Step
+
+if TYPE_CHECKING:  # for annotations only: nothing here calls Blender (NO_BPY in test_layering)
+    import bpy
 
 _VALUES: dict[int, dict[str, str]] = {}
 
 
-def format_value(value) -> str:
+def format_value(value: object) -> str:
     """A short display form: 0.123, (0.1, 0.2, 0.3), high/low with the step's interval."""
     if value is None:
         return "-"
@@ -30,16 +34,16 @@ def format_value(value) -> str:
     return str(value)
 
 
-def publish(tree, values: dict[str, str]) -> None:
+def publish(tree: bpy.types.NodeTree, values: dict[str, str]) -> None:
     _VALUES[tree.session_uid] = dict(values)
 
 
-def clear(tree=None) -> None:
+def clear(tree: bpy.types.NodeTree | None = None) -> None:
     if tree is None:
         _VALUES.clear()
     else:
         _VALUES.pop(tree.session_uid, None)
 
 
-def text(tree, node_name: str) -> str | None:
+def text(tree: bpy.types.NodeTree, node_name: str) -> str | None:
     return _VALUES.get(tree.session_uid, {}).get(node_name)

@@ -16,16 +16,16 @@ for _kind in KINDS.values():
     CATEGORIES.setdefault(_kind.category, []).append(_kind.name)
 
 
-def _add_node(layout, idname: str, text: str) -> None:
+def _add_node(layout: bpy.types.UILayout, idname: str, text: str) -> None:
     operator = layout.operator("node.add_node", text=text)
     operator.type = idname
     operator.use_transform = True
 
 
-def _make_category_menu(category: str) -> type:
+def _make_category_menu(category: str) -> type[bpy.types.Menu]:
     kinds = tuple(CATEGORIES[category])
 
-    def draw(self, context) -> None:
+    def draw(self: bpy.types.Menu, context: bpy.types.Context) -> None:
         for name in kinds:
             _add_node(self.layout, node_idname(name), kind_label(name))
 
@@ -42,7 +42,7 @@ class MOTIONNET_MT_add_layout(bpy.types.Menu):
     bl_idname = "MOTIONNET_MT_add_layout"
     bl_label = "Layout"
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         _add_node(self.layout, "NodeFrame", "Frame")
         _add_node(self.layout, "NodeReroute", "Reroute")
 
@@ -50,7 +50,7 @@ class MOTIONNET_MT_add_layout(bpy.types.Menu):
 CATEGORY_MENUS = tuple(_make_category_menu(category) for category in CATEGORIES)
 
 
-def draw_add_menu(self, context) -> None:
+def draw_add_menu(self: bpy.types.Menu, context: bpy.types.Context) -> None:
     """Appended to NODE_MT_add; draws only in a MotionNet tree."""
     space = context.space_data
     if getattr(space, "tree_type", "") != TREE_IDNAME:

@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import cast
 
 import bpy
 
@@ -24,12 +25,12 @@ from .identity import (
 from .tree import check_tree
 
 
-def _node(context):
+def _node(context: bpy.types.Context) -> bpy.types.Node | None:
     node = getattr(context, "node", None) or getattr(context, "active_node", None)
     return node if node is not None and is_motionnet_node(node) else None
 
 
-def _tree(context):
+def _tree(context: bpy.types.Context) -> bpy.types.NodeTree | None:
     space = getattr(context, "space_data", None)
     tree = getattr(space, "edit_tree", None) or getattr(space, "node_tree", None)
     if tree is None:
@@ -46,11 +47,12 @@ def _node_of_kind(*kinds: str) -> Callable[[bpy.types.Context], bpy.types.Node |
     return owner
 
 
-def _check_tree(context, node, action: str) -> None:
+def _check_tree(context: bpy.types.Context, node: bpy.types.Node, action: str) -> None:
     check_tree(node.id_data)
 
 
-def _name_socket(context, node, item) -> None:
+def _name_socket(context: bpy.types.Context, node: bpy.types.Node,
+                 item: bpy.types.PropertyGroup) -> None:
     """A new interface socket gets the first free name of value, value 2, ..."""
     names = {other.name for other in list(node.interface)[:-1]}
     name, count = "value", 1
@@ -60,7 +62,7 @@ def _name_socket(context, node, item) -> None:
     item.name = name
 
 
-def _sync_group_sockets(context, node, action: str) -> None:
+def _sync_group_sockets(context: bpy.types.Context, node: bpy.types.Node, action: str) -> None:
     sync_all_group_sockets()
 
 
@@ -86,7 +88,7 @@ MOTIONNET_OT_interface_remove = list_ops.list_operator(
     "Remove the selected socket from the group's interface")
 
 
-def new_group_tree(name: str = "group"):
+def new_group_tree(name: str = "group") -> bpy.types.NodeTree:
     """A group tree with its GroupInput and GroupOutput nodes."""
     tree = bpy.data.node_groups.new(name, TREE_IDNAME)
     tree.is_group = True
@@ -106,7 +108,7 @@ class MOTIONNET_OT_group_new(bpy.types.Operator):
     bl_label = "New Group"
     bl_options = {"REGISTER", "UNDO"}
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         tree = new_group_tree()
         node = _node(context)
         if node is not None and node.kind_name == "Group":
@@ -124,11 +126,11 @@ class MOTIONNET_OT_group_edit(bpy.types.Operator):
     bl_label = "Edit Group"
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         space = context.space_data
         return getattr(space, "tree_type", "") == TREE_IDNAME
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         space = context.space_data
         node = _node(context)
         if node is not None and node.kind_name == "Group" and node.group_tree is not None:
@@ -145,10 +147,10 @@ class MOTIONNET_OT_check_tree(bpy.types.Operator):
     bl_label = "Check Network"
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return _tree(context) is not None
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         message = check_tree(_tree(context))
         if message:
             self.report({"ERROR"}, message)
@@ -175,14 +177,14 @@ class MOTIONNET_OT_expose_parameter(bpy.types.Operator):
                                   "Low)")
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return _node(context) is not None
 
-    def invoke(self, context, event):
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         return context.window_manager.invoke_props_dialog(self)
 
-    def execute(self, context):
-        node = _node(context)
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        node = cast(bpy.types.Node, _node(context))  # not None: poll()
         tree = node.id_data
         try:
             read_parameter(tree_to_graph(tree).node(node.name), self.path)
@@ -207,11 +209,11 @@ class MOTIONNET_OT_show_curves(bpy.types.Operator):
     bl_label = "Edit Curves"
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return _node(context) is not None and context.scene.motionnet.character is not None
 
-    def execute(self, context):
-        node = _node(context)
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        node = cast(bpy.types.Node, _node(context))  # not None: poll()
         character = context.scene.motionnet.character
         fcurves.assign_to_character(node.id_data, character)
         bag = fcurves.channelbag(node.id_data, create=True)
@@ -238,12 +240,12 @@ class MOTIONNET_OT_trajectory_components(bpy.types.Operator):
         "off keeps only the x curve")
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         node = _node(context)
         return node is not None and node.kind_name == "Trajectory"
 
-    def execute(self, context):
-        node = _node(context)
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        node = cast(bpy.types.Node, _node(context))  # not None: poll()
         tree = node.id_data
         curves = fcurves.node_fcurves(tree, node.curve_name)
         if self.vector and len(curves) == 1:
@@ -251,7 +253,7 @@ class MOTIONNET_OT_trajectory_components(bpy.types.Operator):
                 fcurves.copy_fcurve(curves[0], fcurves.new_fcurve(tree, node.curve_name, index,
                                                                   node.name))
         elif not self.vector and len(curves) > 1:
-            bag = fcurves.channelbag(tree)
+            bag = cast("bpy.types.ActionChannelbag", fcurves.channelbag(tree))  # holds `curves`
             for fcurve in curves[1:]:
                 bag.fcurves.remove(fcurve)
         character = context.scene.motionnet.character

@@ -14,15 +14,17 @@ from .identity import TREE_IDNAME, is_motionnet_node
 class MOTIONNET_UL_exposed(bpy.types.UIList):
     """Exposed parameters: node, path and the search bounds."""
 
-    def draw_item(self, context, layout, data, item, icon, active_data, active_property,
-                  index=0, flt_flag=0) -> None:
+    def draw_item(self, context: bpy.types.Context, layout: bpy.types.UILayout,
+                  data: bpy.types.AnyType, item: bpy.types.AnyType, icon: int,
+                  active_data: bpy.types.AnyType, active_property: str, index: int = 0,
+                  flt_flag: int = 0) -> None:
         row = layout.row(align=True)
         row.label(text=f"{item.node}: {item.path}")
         row.prop(item, "low", text="")
         row.prop(item, "high", text="")
 
 
-def draw_exposed(layout, tree) -> None:
+def draw_exposed(layout: bpy.types.UILayout, tree: bpy.types.NodeTree) -> None:
     layout.label(text="Exposed parameters")
     row = layout.row()
     row.template_list("MOTIONNET_UL_exposed", "", tree, "exposed", tree, "exposed_index",
@@ -33,7 +35,7 @@ def draw_exposed(layout, tree) -> None:
 class MOTIONNET_PT_controller(SidebarPanel, bpy.types.Panel):
     bl_label = "Controller"
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         settings = context.scene.motionnet
         layout.prop(settings, "tree")
@@ -58,11 +60,11 @@ class MOTIONNET_PT_node(bpy.types.Panel):
     bl_label = "MotionNet"
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return getattr(context.space_data, "tree_type", "") == TREE_IDNAME and \
             context.space_data.edit_tree is not None
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         tree = context.space_data.edit_tree
         node = context.active_node

@@ -21,13 +21,15 @@ def socket_idname(kind: str) -> str:
 def _make_socket_class(kind: str) -> type:
     colour = COLOURS[kind]
 
-    def draw(self, context, layout, node, text) -> None:
+    def draw(self: bpy.types.NodeSocket, context: bpy.types.Context, layout: bpy.types.UILayout,
+             node: bpy.types.Node, text: str) -> None:
         layout.label(text=text)
 
-    def draw_color(self, context, node):
+    def draw_color(self: bpy.types.NodeSocket, context: bpy.types.Context,
+                   node: bpy.types.Node) -> tuple[float, float, float, float]:
         return colour
 
-    def draw_color_simple(cls):
+    def draw_color_simple(cls: type[bpy.types.NodeSocket]) -> tuple[float, float, float, float]:
         return colour
 
     return type(socket_idname(kind), (bpy.types.NodeSocket,), {

@@ -25,8 +25,10 @@ import copy
 import json
 import os
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import bpy
 
@@ -77,12 +79,12 @@ def _peek(path: Path) -> Template | None:
         return Template(str(path), path.stem, "", False, f"cannot be read: {error}")
     if not isinstance(data, dict) or "schema_version" not in data:
         return None
-    nodes = data.get("nodes") if isinstance(data.get("nodes"), list) else []
+    nodes, name, description = data.get("nodes"), data.get("name"), data.get("description")
+    nodes = nodes if isinstance(nodes, list) else []
     is_group = (len(nodes) == 1 and isinstance(nodes[0], dict)
                 and nodes[0].get("kind") == "Group" and not data.get("links"))
-    name = data.get("name") if isinstance(data.get("name"), str) and data.get("name") else \
-        path.stem
-    description = data.get("description") if isinstance(data.get("description"), str) else ""
+    name = name if isinstance(name, str) and name else path.stem
+    description = description if isinstance(description, str) else ""
     return Template(str(path), name, description, is_group)
 
 
@@ -132,7 +134,7 @@ def tooltip(path: str) -> str:
 
 
 # -- group templates ------------------------------------------------------------------------
-def group_template_name(graph) -> str:
+def group_template_name(graph: Graph) -> str:
     """The group a group template adds; GraphError if the file is not a valid one."""
 
     if len(graph.nodes) != 1 or graph.nodes[0].kind != "Group" or graph.links:
@@ -155,9 +157,11 @@ def group_template_name(graph) -> str:
     return name
 
 
-def _socket_kind(graph, node, socket: str, side: str) -> str:
+def _socket_kind(graph: Graph, node: Node, socket: str, side: str) -> str:
+    interface: Iterable[tuple[str, str]]
     if node.kind == "Group":
-        group = graph.groups.get(node.properties.get("group"))
+        name = node.properties.get("group")
+        group = graph.groups[name] if name in graph.groups else None
         interface = () if group is None else (group.inputs if side == "in" else group.outputs)
     elif node.kind in ("GroupInput", "GroupOutput"):
         interface = node.properties.get("interface", ())
@@ -174,9 +178,9 @@ def _one_kind(kinds: list[str], fallback: str) -> str:
     return specific.pop() if len(specific) == 1 and "any" not in kinds else fallback
 
 
-def _used_groups(graph, nodes) -> dict:
+def _used_groups(graph: Graph, nodes: Iterable[Node]) -> dict[str, Group]:
     """The saved groups `nodes` use, nested ones included."""
-    found: dict = {}
+    found: dict[str, Group] = {}
     pending = [n.properties.get("group") for n in nodes if n.kind == "Group"]
     while pending:
         name = pending.pop()
@@ -188,7 +192,8 @@ def _used_groups(graph, nodes) -> dict:
     return found
 
 
-def group_from_selection(graph, selected, name: str, description: str = ""):
+def group_from_selection(graph: Graph, selected: Iterable[str], name: str,
+                         description: str = "") -> Graph:
     """A group template of the `selected` nodes of `graph`: links from outside become group
     inputs (one per outside output, named after its node), links to outside group outputs.
 
@@ -256,7 +261,7 @@ def group_from_selection(graph, selected, name: str, description: str = ""):
                  groups=dict(sorted(groups.items())), name=name, description=description)
 
 
-def group_of_group_tree(tree, name: str, description: str):
+def group_of_group_tree(tree: bpy.types.NodeTree, name: str, description: str) -> Graph:
     """A group template of a whole group tree."""
 
     graph = tree_to_graph(tree)
@@ -272,14 +277,17 @@ def group_of_group_tree(tree, name: str, description: str):
 
 
 # -- adding and saving ----------------------------------------------------------------------
-def _editor_tree(context):
+def _editor_tree(context: bpy.types.Context) -> bpy.types.NodeTree | None:
     space = getattr(context, "space_data", None)
-    if getattr(space, "tree_type", "") == TREE_IDNAME and space.edit_tree is not None:
+    if space is not None and getattr(space, "tree_type", "") == TREE_IDNAME and \
+            space.edit_tree is not None:
         return space.edit_tree
     return None
 
 
-def add_template(context, path: str, location=(0.0, 0.0)):
+def add_template(context: bpy.types.Context, path: str,
+                 location: tuple[float, float] = (0.0, 0.0)
+                 ) -> tuple[bpy.types.Node | bpy.types.NodeTree, str]:
     """Load or insert the template at `path`; returns (what was made, message).
 
     Raises FormatError, GraphError, ConversionError or OSError, having changed nothing.
@@ -315,17 +323,18 @@ class MOTIONNET_OT_template_add(bpy.types.Operator):
                                             options={"HIDDEN", "SKIP_SAVE"})
 
     @classmethod
-    def description(cls, context, properties) -> str:
+    def description(cls, context: bpy.types.Context,
+                    properties: bpy.types.OperatorProperties) -> str:
         return tooltip(properties.filepath)
 
-    def invoke(self, context, event):
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         space = getattr(context, "space_data", None)
         cursor = getattr(space, "cursor_location", None)
         if cursor is not None:
             self.location = tuple(cursor)
         return self.execute(context)
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         try:
             _, message = add_template(context, self.filepath, tuple(self.location))
         except FormatError as error:
@@ -343,12 +352,12 @@ def _file_name(name: str) -> str:
     return f"{stem}.json" if stem else ""
 
 
-def _selected(tree) -> list[str]:
+def _selected(tree: bpy.types.NodeTree) -> list[str]:
     return [n.name for n in tree.nodes if n.select and is_motionnet_node(n)
             and n.kind_name not in ("GroupInput", "GroupOutput")]
 
 
-def _save_tree(context):
+def _save_tree(context: bpy.types.Context) -> bpy.types.NodeTree | None:
     return _editor_tree(context) or context.scene.motionnet.tree
 
 
@@ -373,11 +382,11 @@ class MOTIONNET_OT_template_save(bpy.types.Operator):
                                       "of the same name")
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return _save_tree(context) is not None
 
-    def invoke(self, context, event):
-        tree = _save_tree(context)
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
+        tree = cast(bpy.types.NodeTree, _save_tree(context))  # not None: poll()
         selected = _selected(tree) if _editor_tree(context) is not None else []
         real = [n for n in tree.nodes if is_motionnet_node(n)]
         self.what = "SELECTION" if selected and len(selected) < len(real) else "TREE"
@@ -388,8 +397,8 @@ class MOTIONNET_OT_template_save(bpy.types.Operator):
             self.template_description = tree.description if self.what == "TREE" else ""
         return context.window_manager.invoke_props_dialog(self)
 
-    def execute(self, context):
-        tree = _save_tree(context)
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        tree = cast(bpy.types.NodeTree, _save_tree(context))  # not None: poll()
         file_name = _file_name(self.name)
         if not file_name:
             self.report({"ERROR"}, f"'{self.name}' cannot name a template file")
@@ -432,7 +441,7 @@ class MOTIONNET_MT_templates(bpy.types.Menu):
     bl_idname = "MOTIONNET_MT_templates"
     bl_label = "Templates"
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         shipped = templates_in(SHIPPED_FOLDER)
         saved = templates_in(user_folder())
@@ -454,7 +463,7 @@ class MOTIONNET_MT_templates(bpy.types.Menu):
                             icon="FILE_FOLDER").filepath = str(folder)
 
 
-def _template_item(layout, template: Template) -> None:
+def _template_item(layout: bpy.types.UILayout, template: Template) -> None:
     icon = "ERROR" if template.error else ("NODE" if template.is_group else "NODETREE")
     operator = layout.operator(MOTIONNET_OT_template_add.bl_idname, text=template.name,
                                icon=icon)

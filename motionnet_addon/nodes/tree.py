@@ -9,6 +9,8 @@ node draws its current value (`live`).
 from __future__ import annotations
 
 import textwrap
+from collections.abc import Iterable
+from typing import TYPE_CHECKING
 
 import bpy
 
@@ -93,15 +95,26 @@ class MotionNetNodeBase:
 
     kind_name = ""
 
+    if TYPE_CHECKING:  # what the generated classes have: bpy.types.Node's and their properties
+        id_data: bpy.types.NodeTree
+        name: str
+        label: str
+        inputs: bpy.types.NodeInputs
+        outputs: bpy.types.NodeOutputs
+        motionnet_error: str
+        curve_name: str  # kinds with F-curves
+        group_tree: bpy.types.NodeTree | None  # Group
+        interface: bpy.types.bpy_prop_collection  # GroupInput, GroupOutput
+
     @classmethod
-    def poll(cls, ntree) -> bool:
+    def poll(cls, ntree: bpy.types.NodeTree) -> bool:
         return ntree.bl_idname == TREE_IDNAME
 
     @property
     def kind(self) -> NodeKind:
         return KINDS[self.kind_name]
 
-    def init(self, context) -> None:
+    def init(self, context: bpy.types.Context) -> None:
         kind = self.kind
         with updates_suspended():
             if _has_curves(kind):
@@ -111,7 +124,7 @@ class MotionNetNodeBase:
             for decl in sorted(kind.properties, key=lambda d: d.type in node_props.CURVE_TYPES):
                 node_props.adapter(kind.name, decl).init(self, decl)
 
-    def copy(self, node) -> None:
+    def copy(self, node: bpy.types.Node) -> None:
         """A duplicate gets its own F-curves (a copy of the original's)."""
         if not _has_curves(self.kind) or not node.curve_name:
             return
@@ -146,14 +159,15 @@ class MotionNetNodeBase:
         _sync(self.outputs, outputs, False)
 
     # drawing ---------------------------------------------------------------------------
-    def draw_buttons(self, context, layout) -> None:
+    def draw_buttons(self, context: bpy.types.Context, layout: bpy.types.UILayout) -> None:
         self._draw_state(layout)
         for decl in self.kind.properties:
             if decl.type == "interface":
                 continue
             node_props.adapter(self.kind_name, decl).draw(self, decl, layout, False)
 
-    def draw_buttons_ext(self, context, layout) -> None:
+    def draw_buttons_ext(self, context: bpy.types.Context,
+                         layout: bpy.types.UILayout) -> None:
         """The sidebar: every property in full, and the kind's documentation."""
         self._draw_state(layout)
         for line in textwrap.wrap(self.kind.doc, 40):
@@ -161,7 +175,7 @@ class MotionNetNodeBase:
         for decl in self.kind.properties:
             node_props.adapter(self.kind_name, decl).draw(self, decl, layout, True)
 
-    def _draw_state(self, layout) -> None:
+    def _draw_state(self, layout: bpy.types.UILayout) -> None:
         if self.motionnet_error:
             column = layout.column(align=True)
             column.alert = True
@@ -179,7 +193,8 @@ def _has_curves(kind: NodeKind) -> bool:
     return any(decl.type in node_props.CURVE_TYPES for decl in kind.properties)
 
 
-def _sync(sockets, wanted: list, is_input: bool) -> None:
+def _sync(sockets: bpy.types.NodeInputs | bpy.types.NodeOutputs, wanted: list,
+          is_input: bool) -> None:
     """Make `sockets` exactly `wanted`, keeping (and so keeping the links of) matching ones."""
     wanted_keys = [(name, socket_idname(kind)) for name, kind, _ in wanted]
     for socket in list(sockets):
@@ -197,8 +212,6 @@ def _sync(sockets, wanted: list, is_input: bool) -> None:
         current = [s.identifier for s in sockets].index(name)
         if current != target:
             sockets.move(current, target)
-
-
 
 
 def _make_node_class(kind: NodeKind) -> type:
@@ -225,11 +238,7 @@ def _make_node_class(kind: NodeKind) -> type:
 NODE_CLASSES = tuple(_make_node_class(kind) for kind in KINDS.values())
 
 
-
-
-
-
-def tree_changed(tree) -> None:
+def tree_changed(tree: bpy.types.NodeTree) -> None:
     """Keep group sockets current and curve names after labels, mark links between
     incompatible sockets, show errors."""
     with updates_suspended():
@@ -244,11 +253,11 @@ def tree_changed(tree) -> None:
         check_tree(tree)
 
 
-def _socket_kind(socket) -> str | None:
+def _socket_kind(socket: bpy.types.NodeSocket) -> str | None:
     return getattr(socket, "motionnet_kind", None)
 
 
-def _mark_links(tree) -> None:
+def _mark_links(tree: bpy.types.NodeTree) -> None:
     for link in tree.links:
         source, target = _socket_kind(link.from_socket), _socket_kind(link.to_socket)
         valid = source is None or target is None or source == "any" or \
@@ -257,13 +266,14 @@ def _mark_links(tree) -> None:
             link.is_valid = valid
 
 
-def check_tree(tree) -> str:
+def check_tree(tree: bpy.types.NodeTree) -> str:
     """Validate the tree as the simulation would; put each error on its node(s).
 
     Returns the message of the first problem, "" when the tree can run.
     """
 
-    message, marked = "", ()
+    message = ""
+    marked: tuple[str, ...] = ()
     try:
         graph = tree_to_graph(tree)
         if tree.is_group:
@@ -278,7 +288,7 @@ def check_tree(tree) -> str:
     return message
 
 
-def set_errors(tree, message: str, node_ids) -> None:
+def set_errors(tree: bpy.types.NodeTree, message: str, node_ids: Iterable[str]) -> None:
     """Show `message` on the named nodes (an inner node of a group marks its Group node)."""
     names = {node_id.split("/", 1)[0] for node_id in node_ids}
     with updates_suspended():
@@ -309,7 +319,7 @@ def _subscribe_labels() -> None:
 
 
 @bpy.app.handlers.persistent
-def _resubscribe_after_load(*_args) -> None:
+def _resubscribe_after_load(*_args: object) -> None:
     _subscribe_labels()
 
 

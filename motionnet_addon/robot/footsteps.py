@@ -11,18 +11,24 @@ a failed plan raises before anything in the scene is touched.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import bpy
 import numpy as np
 
+from ...physics.character import Character
 from ...robot.errors import PlanningError
 from ...robot.footsteps import FootstepLimits
 from ...robot.grid import OccupancyGrid
-from ...robot.planner import plan_footsteps
+from ...robot.planner import FootstepPlan, plan_footsteps
 from ..character.armature import character_of
 from ..errors import MotionNetError
 from .session import body_offsets
+
+if TYPE_CHECKING:
+    from .panels import MotionNetRobotScene
 
 COLLECTION = "Footsteps"
 PATH_NAME = "Footstep Path"
@@ -39,8 +45,8 @@ Box = tuple[tuple[float, float], float, tuple[float, float]]
 class ScenePlan:
     """A plan and where it came from: the grid, start and goal (world metres)."""
 
-    plan: object  # robot.planner.FootstepPlan
-    grid: object  # robot.grid.OccupancyGrid
+    plan: FootstepPlan
+    grid: OccupancyGrid
     start: tuple[float, float]
     start_yaw: float
     goal: tuple[float, float]
@@ -52,7 +58,7 @@ class ScenePlan:
         return max(0, len(self.plan.footsteps) - 2)
 
 
-def obstacle_box(obj) -> Box:
+def obstacle_box(obj: bpy.types.Object) -> Box:
     """The ground rectangle ((x, y), yaw, (half_x, half_y)) covering an object's bounding box."""
     matrix = np.array(obj.matrix_world, dtype=np.float64)
     corners = np.array([matrix @ (*corner, 1.0) for corner in obj.bound_box])[:, :2]
@@ -69,7 +75,8 @@ def obstacle_box(obj) -> Box:
     return (float(centre[0]), float(centre[1])), yaw, (float(half[0]), float(half[1]))
 
 
-def obstacle_objects(scene, settings, character) -> list:
+def obstacle_objects(scene: bpy.types.Scene, settings: MotionNetRobotScene,
+                     character: bpy.types.Object) -> list[bpy.types.Object]:
     """The obstacles: objects marked as obstacles, or the chosen collection's objects; never the
     character, its proxies, the goal or the footstep drawing."""
     if settings.obstacle_source == "COLLECTION":
@@ -84,12 +91,13 @@ def obstacle_objects(scene, settings, character) -> list:
     return [obj for obj in candidates if obj not in excluded and obj.type in GEOMETRY_TYPES]
 
 
-def bpy_collection_objects(name: str) -> set:
+def bpy_collection_objects(name: str) -> set[bpy.types.Object]:
     collection = bpy.data.collections.get(name)
     return set(collection.all_objects) if collection is not None else set()
 
 
-def character_start(obj, character) -> tuple[tuple[float, float], float]:
+def character_start(obj: bpy.types.Object,
+                    character: Character) -> tuple[tuple[float, float], float]:
     """The root body's ground position and heading (its body x axis) in world space."""
 
     root = character.root.name
@@ -102,7 +110,7 @@ def character_start(obj, character) -> tuple[tuple[float, float], float]:
     return (float(head[0]), float(head[1])), math.atan2(forward[1], forward[0])
 
 
-def goal_point(scene, settings) -> tuple[float, float]:
+def goal_point(scene: bpy.types.Scene, settings: MotionNetRobotScene) -> tuple[float, float]:
     if settings.goal_source == "EMPTY":
         if settings.goal is None:
             raise MotionNetError("choose the goal Empty in the Footsteps panel (or use the "
@@ -113,7 +121,8 @@ def goal_point(scene, settings) -> tuple[float, float]:
     return float(location[0]), float(location[1])
 
 
-def grid_bounds(points, boxes: list[Box], margin: float) -> tuple[float, float, float, float]:
+def grid_bounds(points: Sequence[tuple[float, float]], boxes: list[Box],
+                margin: float) -> tuple[float, float, float, float]:
     """The rectangle holding the points and every box, grown by `margin`."""
     xs = [p[0] for p in points]
     ys = [p[1] for p in points]
@@ -125,7 +134,8 @@ def grid_bounds(points, boxes: list[Box], margin: float) -> tuple[float, float, 
     return min(xs) - margin, min(ys) - margin, max(xs) + margin, max(ys) + margin
 
 
-def plan_scene(scene, settings, character_obj) -> ScenePlan:
+def plan_scene(scene: bpy.types.Scene, settings: MotionNetRobotScene,
+               character_obj: bpy.types.Object) -> ScenePlan:
     """Plan from the character to the goal over the scene's obstacles. Raises PlanningError
     (no path, start or goal blocked), MotionNetError (missing goal or collection) or
     CharacterError; touches nothing."""
@@ -152,14 +162,14 @@ def plan_scene(scene, settings, character_obj) -> ScenePlan:
 
 
 # -- drawing ----------------------------------------------------------------------------------
-def _material(side: str):
+def _material(side: str) -> bpy.types.Material:
     name = f"MotionNet Footstep {side}"
     material = bpy.data.materials.get(name) or bpy.data.materials.new(name)
     material.diffuse_color = SIDE_COLOURS[side]
     return material
 
 
-def _footprint_mesh(side: str, length: float, width: float):
+def _footprint_mesh(side: str, length: float, width: float) -> bpy.types.Mesh:
     mesh = bpy.data.meshes.new(f"Footprint {side}")
     hx, hy = length / 2, width / 2
     mesh.from_pydata([(-hx, -hy, 0.0), (hx, -hy, 0.0), (hx, hy, 0.0), (-hx, hy, 0.0)], [],
@@ -169,7 +179,7 @@ def _footprint_mesh(side: str, length: float, width: float):
     return mesh
 
 
-def clear_drawing(collection) -> None:
+def clear_drawing(collection: bpy.types.Collection) -> None:
     """Remove the previous drawing's objects, and their meshes once nothing else uses them."""
 
     for obj in list(collection.objects):
@@ -179,8 +189,8 @@ def clear_drawing(collection) -> None:
             bpy.data.meshes.remove(data)
 
 
-def draw_plan(scene, scene_plan: ScenePlan, ground_z: float, foot_length: float,
-              foot_width: float):
+def draw_plan(scene: bpy.types.Scene, scene_plan: ScenePlan, ground_z: float, foot_length: float,
+              foot_width: float) -> tuple[bpy.types.Object, list[bpy.types.Object]]:
     """The plan as objects in the "Footsteps" collection, replacing what was there: the path
     (a mesh polyline) and one footprint (a plane, named and coloured by side) per footstep."""
 

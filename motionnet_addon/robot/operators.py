@@ -1,8 +1,7 @@
 """The Robot panel's operators: connect, stream, send a pose, e-stop, the joint map, the log
 plot, and footstep planning over the scene.
 
-They only drive the plain classes of `robot_session` and `robot_footsteps` (imported inside the
-methods: pyserial and the robot package load when used, not when the add-on is enabled).
+They only drive the classes of `session` (over `robot.session`) and `footsteps`.
 Headless (`bpy.app.background`) Stream runs synchronously in `execute`, paced at the frame rate,
 since background Blender sends modal operators no events.
 """
@@ -24,6 +23,7 @@ from ...robot.framing import FrameEncoder
 from ...robot.joint_map import JointMap
 from ...robot.link import open_link
 from ...robot.messages import UI_KINDS, Hello, MessageStream, encode_message
+from ...robot.session import RobotSession, StreamError, joint_map_from_character
 from ..character.armature import character_of
 from ..errors import CharacterError, MotionNetError
 from ..io.operators import JsonFile, save_reported
@@ -37,6 +37,9 @@ from .panels import (
     PORT_EMULATOR,
     PORT_LOOP,
     PORT_URL,
+    MotionNetRobotJoint,
+    MotionNetRobotObject,
+    MotionNetRobotScene,
     joint_map_of,
     set_joint_map,
     show_session,
@@ -45,30 +48,30 @@ from .session import (
     ACTIVE,
     PoseReader,
     PoseStreamer,
-    RobotSession,
-    StreamError,
-    joint_map_from_character,
+    close_session,
+    end_stream_on_load,
     plot_log,
 )
 
 MODAL_SETTLE = 0.5  # s the modal stream waits for the last log when it ends (UI stays live)
 
 
-def _redraw(context) -> None:
+def _redraw(context: bpy.types.Context) -> None:
     screen = getattr(context, "screen", None)
     for area in screen.areas if screen is not None else ():
         if area.type == "VIEW_3D":
             area.tag_redraw()
 
 
-def _character(operator, context):
+def _character(operator: bpy.types.Operator,
+               context: bpy.types.Context) -> bpy.types.Object | None:
     obj = context.scene.motionnet.character
     if obj is None:
         operator.report({"ERROR"}, "choose a character in the MotionNet Character panel")
     return obj
 
 
-def _reader(context, joint_map):
+def _reader(context: bpy.types.Context, joint_map: JointMap) -> PoseReader:
     """The pose reader of the scene's character for `joint_map` (JointMapError names a joint
     whose bone is missing)."""
 
@@ -76,29 +79,27 @@ def _reader(context, joint_map):
     return PoseReader(obj, joint_map, character_of(obj))
 
 
-def _show(context) -> None:
+def _show(context: bpy.types.Context) -> None:
     session = ACTIVE["session"]
     if session is not None:
         show_session(context.scene, session)
 
 
-def log_path_for(settings) -> Path:
+def _connected(operator: bpy.types.Operator) -> RobotSession | None:
+    """The open connection, or None reported (an operator whose poll let it run without one)."""
+    session = ACTIVE["session"]
+    if session is None:
+        operator.report({"ERROR"}, "not connected to a robot: press Connect first")
+    return session
+
+
+def log_path_for(settings: MotionNetRobotScene) -> Path:
     """The CSV of a new connection: the user's path, else a new file in the cache folder."""
 
     if settings.log_path:
         return Path(bpy.path.abspath(settings.log_path))
     stamp = time.strftime("%Y%m%d-%H%M%S")
     return Path(cache_folder()) / "robot" / f"robot_log_{stamp}.csv"
-
-
-def close_session() -> None:
-    """Stop the stream and close the connection (and the emulator it started)."""
-    streamer, session = ACTIVE["streamer"], ACTIVE["session"]
-    ACTIVE["streamer"] = ACTIVE["session"] = None
-    if streamer is not None:
-        streamer.stop("disconnected")
-    if session is not None:
-        session.close()
 
 
 class MOTIONNET_OT_robot_connect(bpy.types.Operator):
@@ -109,10 +110,10 @@ class MOTIONNET_OT_robot_connect(bpy.types.Operator):
     bl_label = "Connect"
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return ACTIVE["session"] is None and context.scene.motionnet.character is not None
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         scene = context.scene
         settings = scene.motionnet_robot
         obj = _character(self, context)
@@ -156,11 +157,12 @@ class MOTIONNET_OT_robot_connect(bpy.types.Operator):
         settings.last_seq = -1
         _show(context)
         status = session.status
+        assert status is not None  # connect() read the robot's status
         self.report({"INFO"}, f"connected to {session.url}: {len(joint_map)} motors, robot "
                     f"expects posture {status.next_seq}, queue {status.queue_capacity}")
         return {"FINISHED"}
 
-    def _loopback(self, baudrate: int):
+    def _loopback(self, baudrate: int) -> set[str]:
         """loop:// echoes what is written: check that a framed message survives the serial
         layer (there is no robot to stream to)."""
 
@@ -188,11 +190,13 @@ class MOTIONNET_OT_robot_disconnect(bpy.types.Operator):
     bl_label = "Disconnect"
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return ACTIVE["session"] is not None
 
-    def execute(self, context):
-        session = ACTIVE["session"]
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        session = _connected(self)
+        if session is None:
+            return {"CANCELLED"}
         _show(context)
         close_session()
         context.scene.motionnet_robot.status = f"disconnected from {session.url}"
@@ -209,13 +213,15 @@ class MOTIONNET_OT_robot_stream(bpy.types.Operator):
     bl_label = "Stream"
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return ACTIVE["session"] is not None and ACTIVE["streamer"] is None
 
-    def _start(self, context, bounded: bool):
+    def _start(self, context: bpy.types.Context, bounded: bool) -> PoseStreamer | None:
         scene = context.scene
         settings = scene.motionnet_robot
-        session = ACTIVE["session"]
+        session = _connected(self)
+        if session is None:
+            return None
         if session.estopped:
             self.report({"ERROR"}, "emergency stop engaged: press Resume first")
             return None
@@ -235,7 +241,8 @@ class MOTIONNET_OT_robot_stream(bpy.types.Operator):
             context.window_manager.progress_begin(0, streamer.total)
         return streamer
 
-    def _end(self, context, streamer, settle: float):
+    def _end(self, context: bpy.types.Context, streamer: PoseStreamer,
+             settle: float) -> set[str]:
         context.window_manager.progress_end()
         streamer.finish(settle)
         ACTIVE["streamer"] = None
@@ -249,7 +256,7 @@ class MOTIONNET_OT_robot_stream(bpy.types.Operator):
         self.report({"WARNING"} if session.estopped else {"INFO"}, text)
         return {"FINISHED"}
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         streamer = self._start(context, bounded=True)
         if streamer is None:
             return {"CANCELLED"}
@@ -261,7 +268,7 @@ class MOTIONNET_OT_robot_stream(bpy.types.Operator):
             time.sleep(max(0.0, deadline - time.monotonic()))
         return self._end(context, streamer, settle=2.0)
 
-    def invoke(self, context, event):
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         if bpy.app.background or context.window is None:  # no events would ever come
             return self.execute(context)
         streamer = self._start(context, bounded=False)
@@ -274,7 +281,7 @@ class MOTIONNET_OT_robot_stream(bpy.types.Operator):
         context.workspace.status_text_set("Streaming to the robot   [Esc] E-STOP   [Enter] stop")
         return {"RUNNING_MODAL"}
 
-    def modal(self, context, event):
+    def modal(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         streamer = self._streamer
         if event.value == "PRESS" and event.type == "ESC":
             bpy.ops.motionnet.robot_estop()
@@ -304,11 +311,13 @@ class MOTIONNET_OT_robot_send_pose(bpy.types.Operator):
     bl_label = "Send Current Pose"
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return ACTIVE["session"] is not None and ACTIVE["streamer"] is None
 
-    def execute(self, context):
-        session = ACTIVE["session"]
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        session = _connected(self)
+        if session is None:
+            return {"CANCELLED"}
         session.step_size = context.scene.motionnet_robot.step_size
         try:
             report = session.send(_reader(context, session.joint_map).angles())
@@ -331,13 +340,15 @@ class MOTIONNET_OT_robot_estop(bpy.types.Operator):
     bl_label = "E-STOP"
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return ACTIVE["session"] is not None
 
-    def execute(self, context):
-        session, streamer = ACTIVE["session"], ACTIVE["streamer"]
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        session, streamer = _connected(self), ACTIVE["streamer"]
         if streamer is not None:
             streamer.stop("emergency stop")
+        if session is None:
+            return {"CANCELLED"}
         try:
             status = session.estop()
         except LinkError as error:
@@ -357,12 +368,16 @@ class MOTIONNET_OT_robot_resume(bpy.types.Operator):
     bl_label = "Resume"
 
     @classmethod
-    def poll(cls, context) -> bool:
-        return ACTIVE["session"] is not None and ACTIVE["session"].estopped
+    def poll(cls, context: bpy.types.Context) -> bool:
+        session = ACTIVE["session"]
+        return session is not None and session.estopped
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
+        session = _connected(self)
+        if session is None:
+            return {"CANCELLED"}
         try:
-            status = ACTIVE["session"].resume()
+            status = session.resume()
         except LinkError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
@@ -378,7 +393,7 @@ class MOTIONNET_OT_robot_default_joint_map(bpy.types.Operator):
     bl_label = "Default Joint Map"
     bl_options = {"REGISTER", "UNDO"}
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         obj = _character(self, context)
         if obj is None:
             return {"CANCELLED"}
@@ -394,12 +409,13 @@ class MOTIONNET_OT_robot_default_joint_map(bpy.types.Operator):
         return {"FINISHED"}
 
 
-def _robot_owner(context):
+def _robot_owner(context: bpy.types.Context) -> MotionNetRobotObject | None:
     obj = context.scene.motionnet.character
     return obj.motionnet_robot if obj is not None else None
 
 
-def _fill_motor(context, robot, item) -> None:
+def _fill_motor(context: bpy.types.Context, robot: MotionNetRobotObject,
+                item: MotionNetRobotJoint) -> None:
     """A new motor: the first free id, on the active bone (if any), named after it."""
     others = list(robot.joints)[:-1]
     used = {other.motor_id for other in others}
@@ -428,7 +444,7 @@ class MOTIONNET_OT_robot_export_joint_map(JsonFile, bpy.types.Operator, ExportHe
     bl_idname = "motionnet.robot_export_joint_map"
     bl_label = "Export Joint Map"
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         obj = _character(self, context)
         if obj is None:
             return {"CANCELLED"}
@@ -449,7 +465,7 @@ class MOTIONNET_OT_robot_import_joint_map(JsonFile, bpy.types.Operator, ImportHe
     bl_label = "Import Joint Map"
     bl_options = {"REGISTER", "UNDO"}
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         obj = _character(self, context)
         if obj is None:
             return {"CANCELLED"}
@@ -477,7 +493,7 @@ class MOTIONNET_OT_robot_plot_log(bpy.types.Operator):
     bl_idname = "motionnet.robot_plot_log"
     bl_label = "Plot Log"
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         settings = context.scene.motionnet_robot
         session = ACTIVE["session"]
         if session is not None:
@@ -509,7 +525,7 @@ class MOTIONNET_OT_plan_footsteps(bpy.types.Operator):
     bl_label = "Plan Footsteps"
     bl_options = {"REGISTER", "UNDO"}
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         scene = context.scene
         settings = scene.motionnet_robot
         obj = _character(self, context)
@@ -532,15 +548,6 @@ class MOTIONNET_OT_plan_footsteps(bpy.types.Operator):
         return {"FINISHED"}
 
 
-@bpy.app.handlers.persistent
-def _on_load_pre(*_args) -> None:
-    """A new file ends the stream (its objects are going away); the connection stays."""
-    streamer = ACTIVE["streamer"]
-    ACTIVE["streamer"] = None
-    if streamer is not None:
-        streamer.stop("a file was loaded")
-
-
 classes = (
     MOTIONNET_OT_robot_connect,
     MOTIONNET_OT_robot_disconnect,
@@ -559,10 +566,10 @@ classes = (
 
 
 def register() -> None:
-    bpy.app.handlers.load_pre.append(_on_load_pre)
+    bpy.app.handlers.load_pre.append(end_stream_on_load)
 
 
 def unregister() -> None:
-    if _on_load_pre in bpy.app.handlers.load_pre:
-        bpy.app.handlers.load_pre.remove(_on_load_pre)
+    if end_stream_on_load in bpy.app.handlers.load_pre:
+        bpy.app.handlers.load_pre.remove(end_stream_on_load)
     close_session()

@@ -11,6 +11,7 @@ precision (`exact`), so map -> .blend -> map and map -> JSON -> map are exact.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -19,18 +20,30 @@ import bpy
 from ...robot.errors import JointMapError
 from ...robot.joint_map import TICK_RANGE, JointMap, JointSpec
 from ...robot.link import list_serial_ports
+from ...robot.session import RobotSession
 from ..ui import exact
-from .session import ACTIVE
+from .session import ACTIVE, Active
 
 PORT_EMULATOR, PORT_URL, PORT_LOOP = "EMULATOR", "URL", "loop://"
 PLOT_IMAGE = "MotionNet Robot Log"
-_PORTS: dict = {"time": -math.inf, "items": []}  # enum items must outlive the callback
+EnumItem = tuple[str, str, str, str, int]  # identifier, name, description, icon, number
 
 
-def _port_items(self, context):
+@dataclasses.dataclass
+class _PortList:
+    """The port enum's items and when they were listed."""
+
+    time: float = -math.inf
+    items: list[EnumItem] = dataclasses.field(default_factory=list)
+
+
+_PORTS = _PortList()  # enum items must outlive the callback
+
+
+def _port_items(self: MotionNetRobotScene, context: bpy.types.Context | None) -> list[EnumItem]:
     """Fixed entries first (stable values in saved files), then the serial ports found."""
     now = time.monotonic()
-    if now - _PORTS["time"] > 2.0:  # listing ports scans the system: not on every redraw
+    if now - _PORTS.time > 2.0:  # listing ports scans the system: not on every redraw
 
         items = [(PORT_EMULATOR, "Emulator (pty)", "start the robot emulator in the background "
                   "on a pseudo-terminal: try streaming without hardware", "GHOST_ENABLED", 0),
@@ -40,11 +53,11 @@ def _port_items(self, context):
                   "answers", "FILE_REFRESH", 2)]
         items += [(port, port, "serial port", "PLUGIN", 100 + i)
                   for i, port in enumerate(list_serial_ports())]
-        _PORTS.update(time=now, items=items)
-    return _PORTS["items"]
+        _PORTS.time, _PORTS.items = now, items
+    return _PORTS.items
 
 
-def _is_empty(self, obj) -> bool:
+def _is_empty(self: MotionNetRobotScene, obj: bpy.types.Object) -> bool:
     return obj.type == "EMPTY"
 
 
@@ -181,7 +194,7 @@ class MotionNetRobotScene(bpy.types.PropertyGroup):
 
 
 # -- the joint map on the object <-> robot.joint_map.JointMap ---------------------------------
-def joint_map_of(obj):
+def joint_map_of(obj: bpy.types.Object) -> JointMap:
     """The object's joint map as a JointMap; JointMapError names the joint that is wrong."""
 
     joints = []
@@ -198,7 +211,7 @@ def joint_map_of(obj):
 NAME_BYTES = 63  # Blender cuts longer item names, which would merge or rename joints
 
 
-def check_storable(joint_map) -> None:
+def check_storable(joint_map: JointMap) -> None:
     """JointMapError naming the joint and field for anything the object's properties cannot
     hold as given (a name Blender would cut, text that is not UTF-8, a tick beyond 32 bits):
     checked for the whole map before anything is changed."""
@@ -220,7 +233,7 @@ def check_storable(joint_map) -> None:
                 raise JointMapError(spec.name, f"{field} does not fit 32 bits", f"{where}.{field}")
 
 
-def set_joint_map(obj, joint_map) -> None:
+def set_joint_map(obj: bpy.types.Object, joint_map: JointMap) -> None:
     """Replace the object's joint map with `joint_map` (every number exact). A map the
     properties cannot hold is a JointMapError before the old map is touched."""
     check_storable(joint_map)
@@ -241,7 +254,7 @@ def set_joint_map(obj, joint_map) -> None:
     obj.motionnet_robot.joint_index = 0
 
 
-def show_session(scene, session) -> None:
+def show_session(scene: bpy.types.Scene, session: RobotSession) -> None:
     """Copy the session's latest data log and counters into the panel's properties."""
     settings = scene.motionnet_robot
     settings.status = session.status_text()
@@ -271,8 +284,10 @@ def show_session(scene, session) -> None:
 class MOTIONNET_UL_robot_joints(bpy.types.UIList):
     """Joint map rows: name, motor, bone, axis, and the last encoder value."""
 
-    def draw_item(self, context, layout, data, item, icon, active_data, active_property,
-                  index=0, flt_flag=0) -> None:
+    def draw_item(self, context: bpy.types.Context, layout: bpy.types.UILayout,
+                  data: MotionNetRobotObject, item: MotionNetRobotJoint, icon: int,
+                  active_data: MotionNetRobotObject, active_property: str, index: int = 0,
+                  flt_flag: int = 0) -> None:
         row = layout.row(align=True)
         row.prop(item, "name", text="", emboss=False)
         row.label(text=f"#{item.motor_id}  {item.bone}.{item.axis.lower()}")
@@ -286,14 +301,14 @@ class _RobotPanel:
     bl_order = 100  # below the character, simulation, controller and takes panels
 
 
-def _active():
+def _active() -> Active:
     return ACTIVE
 
 
 class MOTIONNET_PT_robot(_RobotPanel, bpy.types.Panel):
     bl_label = "Robot"
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         settings = context.scene.motionnet_robot
         session, streamer = _active()["session"], _active()["streamer"]
@@ -330,7 +345,7 @@ class MOTIONNET_PT_robot_sensors(_RobotPanel, bpy.types.Panel):
     bl_label = "Sensors and Log"
     bl_parent_id = "MOTIONNET_PT_robot"
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         settings = context.scene.motionnet_robot
         if settings.last_seq >= 0:
@@ -356,7 +371,7 @@ class MOTIONNET_PT_robot_joints(_RobotPanel, bpy.types.Panel):
     bl_parent_id = "MOTIONNET_PT_robot"
     bl_options = {"DEFAULT_CLOSED"}
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         obj = context.scene.motionnet.character
         if obj is None:
@@ -398,7 +413,7 @@ class MOTIONNET_PT_footsteps(_RobotPanel, bpy.types.Panel):
     bl_label = "Footsteps"
     bl_options = {"DEFAULT_CLOSED"}
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         settings = context.scene.motionnet_robot
         layout.prop(settings, "obstacle_source")

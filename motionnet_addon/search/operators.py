@@ -25,6 +25,7 @@ import math
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import bpy
 
@@ -41,7 +42,16 @@ from ..preferences import cache_folder
 from ..ui import online, plots
 from ..ui.plots import show_image
 
-ACTIVE: dict = {"job": None}  # the interactive search, so Cancel (and a file load) reach it
+if TYPE_CHECKING:
+    import numpy as np
+
+    from ...node_tree.graph import Graph
+    from ...physics.search.archive import RolloutRecord
+    from ...physics.search.sampler import Progress
+    from ...physics.search.spec import SearchSpec
+
+# the interactive search, so Cancel (and a file load) reach it
+ACTIVE: dict[str, SearchJob | None] = {"job": None}
 PLOT_IMAGE = "MotionNet Search"
 PLOT_SIZE = (640, 400)  # each of the two plots; the PNG is both side by side
 POLL_SECONDS = 0.25
@@ -77,7 +87,7 @@ def _spec_data(spec_path: Path) -> dict:
     return data
 
 
-def spec_for_tree(spec_path: str | Path, graph):
+def spec_for_tree(spec_path: str | Path, graph: Graph) -> SearchSpec:
     """The spec file's cost, objective and search settings for a controller graph.
 
     The graph's exposed parameters and their bounds (the Controller panel) are searched; of the
@@ -99,7 +109,8 @@ def spec_for_tree(spec_path: str | Path, graph):
 
 
 # -- the plot --------------------------------------------------------------------------------
-def success_rates(records, window: int) -> tuple[list[int], list[float], list[float]]:
+def success_rates(records: Sequence[RolloutRecord],
+                  window: int) -> tuple[list[int], list[float], list[float]]:
     """Rollout numbers, the success rate so far and over the last `window` rollouts."""
     done, overall, recent = [], [], []
     hits = 0
@@ -113,7 +124,7 @@ def success_rates(records, window: int) -> tuple[list[int], list[float], list[fl
     return done, overall, recent
 
 
-def archive_plot(records: Sequence, spec, path: str | Path) -> Path:
+def archive_plot(records: Sequence[RolloutRecord], spec: SearchSpec, path: str | Path) -> Path:
     """The archive as one PNG: achieved objectives coloured by cost, and the success rate.
 
     One objective is plotted against the rollout number (discovery, then rounds closing in on
@@ -147,7 +158,7 @@ def archive_plot(records: Sequence, spec, path: str | Path) -> Path:
 
 
 # -- scene settings ---------------------------------------------------------------------------
-def _refresh(self, context) -> None:
+def _refresh(self: MotionNetSearchSettings, context: bpy.types.Context) -> None:
     refresh_spec_info(self.id_data)
 
 
@@ -227,7 +238,7 @@ class MotionNetSearchSettings(bpy.types.PropertyGroup):
                                           "achieved and the success rate")
 
 
-def search_spec(scene):
+def search_spec(scene: bpy.types.Scene) -> tuple[SearchSpec, bpy.types.NodeTree | None]:
     """The spec the scene's search settings describe, and the tree searched (or None)."""
 
     settings = scene.motionnet_search
@@ -246,7 +257,7 @@ def search_spec(scene):
     return load_spec(spec_path), None
 
 
-def search_folder(scene, tree=None) -> Path:
+def search_folder(scene: bpy.types.Scene, tree: bpy.types.NodeTree | None = None) -> Path:
     settings = scene.motionnet_search
     if settings.archive_folder:
         return Path(bpy.path.abspath(settings.archive_folder))
@@ -254,7 +265,7 @@ def search_folder(scene, tree=None) -> Path:
                           tree.name if tree is not None else "")
 
 
-def show_spec(settings, spec) -> None:
+def show_spec(settings: MotionNetSearchSettings, spec: SearchSpec) -> None:
     """The spec's parameters and objective range into the panel's lists."""
     settings.spec_error = ""
     old = {o.name: o.value for o in settings.objectives}
@@ -271,7 +282,7 @@ def show_spec(settings, spec) -> None:
         item.value = old.get(name, (low + high) / 2)
 
 
-def refresh_spec_info(scene) -> None:
+def refresh_spec_info(scene: bpy.types.Scene) -> None:
     """Re-read the spec for the panel; a bad spec shows its message instead."""
 
     settings = scene.motionnet_search
@@ -290,14 +301,14 @@ def _describe(error: BaseException) -> str:
 
 
 # -- operators --------------------------------------------------------------------------------
-def _redraw(context) -> None:
+def _redraw(context: bpy.types.Context) -> None:
     screen = getattr(context, "screen", None)
     for area in screen.areas if screen is not None else ():
         if area.type == "VIEW_3D":
             area.tag_redraw()
 
 
-def _show_progress(settings, progress) -> None:
+def _show_progress(settings: MotionNetSearchSettings, progress: Progress) -> None:
     settings.rollouts, settings.successes = progress.rollouts, progress.successes
     settings.total = progress.budget
     settings.bounds = "  ".join(f"[{low:.3g}, {high:.3g}]" for low, high in progress.bounds)
@@ -316,10 +327,10 @@ class MOTIONNET_OT_search(bpy.types.Operator):
     bl_options = {"REGISTER"}
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return ACTIVE["job"] is None and bool(context.scene.motionnet_search.spec_path)
 
-    def _job(self, context) -> SearchJob | None:
+    def _job(self, context: bpy.types.Context) -> SearchJob | None:
         scene = context.scene
         settings = scene.motionnet_search
         try:
@@ -343,7 +354,7 @@ class MOTIONNET_OT_search(bpy.types.Operator):
         settings.status = ("resuming " if job.resumes else "starting ") + str(job.paths.archive)
         return job
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         job = self._job(context)
         if job is None:
             return {"CANCELLED"}
@@ -351,7 +362,7 @@ class MOTIONNET_OT_search(bpy.types.Operator):
         settings = context.scene.motionnet_search
         manager.progress_begin(0, job.budget)
 
-        def show(progress) -> None:  # same thread: bpy may be touched
+        def show(progress: Progress) -> None:  # same thread: bpy may be touched
             _show_progress(settings, progress)
             manager.progress_update(progress.rollouts)
 
@@ -363,7 +374,7 @@ class MOTIONNET_OT_search(bpy.types.Operator):
             manager.progress_end()
         return self._finish(context, job)
 
-    def invoke(self, context, event):
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         if bpy.app.background or context.window is None:  # no events would ever come
             return self.execute(context)
         job = self._job(context)
@@ -380,7 +391,7 @@ class MOTIONNET_OT_search(bpy.types.Operator):
         context.workspace.status_text_set(f"MotionNet search: {status}   [Esc] cancel")
         return {"RUNNING_MODAL"}
 
-    def modal(self, context, event):
+    def modal(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         job = self._job_running
         settings = context.scene.motionnet_search
         if event.type == "ESC" and event.value == "PRESS":
@@ -405,7 +416,7 @@ class MOTIONNET_OT_search(bpy.types.Operator):
         _redraw(context)
         return {"PASS_THROUGH"}
 
-    def _finish(self, context, job: SearchJob):
+    def _finish(self, context: bpy.types.Context, job: SearchJob) -> set[str]:
         """Report, then the plot as an Image and the export path for Play."""
         settings = context.scene.motionnet_search
         if job.error is not None:
@@ -419,7 +430,8 @@ class MOTIONNET_OT_search(bpy.types.Operator):
             settings.status = f"search failed: {text}"
             self.report({"ERROR"}, f"search ({where}): {text}")
             return {"CANCELLED"}
-        plot = ""
+        assert job.result is not None  # no error: the run finished
+        plot: str | Path = ""
         if job.result.records:
             try:
                 settings.plot_image = plots_image(archive_plot(job.result.records, job.spec,
@@ -443,7 +455,7 @@ class MOTIONNET_OT_search(bpy.types.Operator):
         return {"FINISHED"}
 
 
-def plots_image(path: Path):
+def plots_image(path: Path) -> bpy.types.Image:
     return show_image(path, PLOT_IMAGE)
 
 
@@ -454,10 +466,10 @@ class MOTIONNET_OT_search_cancel(bpy.types.Operator):
     bl_label = "Cancel Search"
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return ACTIVE["job"] is not None
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         job = ACTIVE["job"]
         if job is None:
             self.report({"ERROR"}, "no search is running")
@@ -474,11 +486,11 @@ class MOTIONNET_OT_search_show_plot(bpy.types.Operator):
     bl_label = "Open Plot"
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         return context.window is not None and \
             context.scene.motionnet_search.plot_image is not None
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         image = context.scene.motionnet_search.plot_image
         area = next((a for a in context.screen.areas if a.type == "IMAGE_EDITOR"), None)
         if area is None:
@@ -502,18 +514,19 @@ def parse_objective(text: str, count: int) -> tuple[float, ...]:
     return values
 
 
-def played_graph(controller, objective: Sequence[float]):
+def played_graph(controller: ParameterisedController,
+                 objective: Sequence[float]) -> tuple[Graph, np.ndarray]:
     """The parameterised controller's graph for `objective`, and the parameter vector."""
 
     vector = controller.parameters_for(objective)
     return graph_with_parameters(graph_from_dict(controller.controller), vector), vector
 
 
-def _graph_hash(tree, fps: float) -> str:
+def _graph_hash(tree: bpy.types.NodeTree, fps: float) -> str:
     return hashlib.sha256(dumps(tree_to_graph(tree, fps)).encode()).hexdigest()
 
 
-def is_untouched_play_copy(tree, fps: float) -> bool:
+def is_untouched_play_copy(tree: bpy.types.NodeTree | None, fps: float) -> bool:
     """A play copy nobody edited since Play made it (so the next Play may replace it)."""
 
     if tree is None or PLAYED_HASH not in tree:
@@ -524,7 +537,8 @@ def is_untouched_play_copy(tree, fps: float) -> bool:
         return False
 
 
-def play_objective(scene, controller, objective: Sequence[float]):
+def play_objective(scene: bpy.types.Scene, controller: ParameterisedController,
+                   objective: Sequence[float]) -> tuple[bpy.types.NodeTree, np.ndarray]:
     """A copy of the controller with the interpolated parameters, as the scene's controller.
 
     The node layout is taken over from the scene's current tree when it is the same controller.
@@ -574,11 +588,11 @@ class MOTIONNET_OT_play_objective(bpy.types.Operator):
                                        "last search's)")
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         settings = context.scene.motionnet_search
         return bool(settings.parameterised_path) and ACTIVE["job"] is None
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         scene = context.scene
         settings = scene.motionnet_search
         path = bpy.path.abspath(self.filepath or settings.parameterised_path)
@@ -617,7 +631,7 @@ class MOTIONNET_OT_play_objective(bpy.types.Operator):
 
 
 @bpy.app.handlers.persistent
-def _stop_active(*_args) -> None:
+def _stop_active(*_args: object) -> None:
     """Cancel a running search (file load, add-on disabled) and wait for its batch to end:
     the modal operator dies with the old file, the worker processes must not outlive it."""
     job = ACTIVE["job"]

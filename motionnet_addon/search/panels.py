@@ -25,7 +25,7 @@ class MOTIONNET_PT_search(SidebarPanel, bpy.types.Panel):
     bl_label = "Search"
     bl_options = {"DEFAULT_CLOSED"}
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         settings = context.scene.motionnet_search
         running = ACTIVE["job"] is not None

@@ -11,6 +11,9 @@ runs the same classes synchronously, since background Blender sends modal operat
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import TYPE_CHECKING
+
 import bpy
 
 from ...node_tree.errors import GraphError
@@ -22,11 +25,17 @@ from ..nodes.tree import set_errors
 from ..ui import list_ops
 from . import warmup
 
-ACTIVE: dict = {"runner": None}  # the interactive run, so Push can reach it
+if TYPE_CHECKING:
+    from ...physics.character import Character
+    from .props import MotionNetPush, MotionNetSceneSettings
+    from .runner import SimulationRunner, TickReport
+
+# the interactive run, so Push can reach it
+ACTIVE: dict[str, SimulationRunner | None] = {"runner": None}
 BAKE_TICKS_PER_EVENT = 30
 
 
-def _redraw(context) -> None:
+def _redraw(context: bpy.types.Context) -> None:
     screen = getattr(context, "screen", None)
     if screen is None:
         return
@@ -35,7 +44,8 @@ def _redraw(context) -> None:
             area.tag_redraw()
 
 
-def make_runner(operator, context, write_pose: bool = True):
+def make_runner(operator: bpy.types.Operator, context: bpy.types.Context,
+                write_pose: bool = True) -> SimulationRunner | None:
     """The scene's run, or None after reporting why it cannot start (errors on the nodes)."""
     PushError = loader.load('motionnet_addon.simulation.runner').PushError
     SimulationRunner = loader.load('motionnet_addon.simulation.runner').SimulationRunner
@@ -61,7 +71,8 @@ def make_runner(operator, context, write_pose: bool = True):
     return None
 
 
-def _prepare_step_kernel(operator, context) -> None:
+def _prepare_step_kernel(operator: bpy.types.Operator,
+                         context: bpy.types.Context) -> None:
     """The controller's compiled step (physics/step_kernel.py), ready before the run starts.
     The add-on compiles it in the background once enabled (warmup.py); a run started before
     that is done waits for it under the wait cursor, and the first run says once what happened
@@ -107,12 +118,12 @@ class MOTIONNET_OT_simulate(bpy.types.Operator):
                                      "window (headless)")
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         settings = context.scene.motionnet
         return settings.character is not None and settings.tree is not None and \
             ACTIVE["runner"] is None
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         runner = make_runner(self, context)
         if runner is None:
             return {"CANCELLED"}
@@ -125,7 +136,7 @@ class MOTIONNET_OT_simulate(bpy.types.Operator):
         self.report({"INFO"}, report.status_text())
         return {"FINISHED"}
 
-    def invoke(self, context, event):
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         if bpy.app.background or context.window is None:  # no events would ever come
             return self.execute(context)
         runner = make_runner(self, context)
@@ -148,7 +159,7 @@ class MOTIONNET_OT_simulate(bpy.types.Operator):
         runner.resume()
         return {"RUNNING_MODAL"}
 
-    def modal(self, context, event):
+    def modal(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         runner = self._runner
         if event.value == "PRESS" and event.type in ("ESC", "RIGHTMOUSE"):
             self._backup.restore()
@@ -176,12 +187,12 @@ class MOTIONNET_OT_simulate(bpy.types.Operator):
                 return {"CANCELLED"}
         return {"PASS_THROUGH"}
 
-    def _status(self, context, report) -> None:
+    def _status(self, context: bpy.types.Context, report: TickReport) -> None:
         text = report.status_text() + ("   PAUSED" if self._paused else "")
         context.workspace.status_text_set(
             text + "   [Space] pause  [Enter] keep  [Esc] cancel")
 
-    def _end(self, context, how: str) -> None:
+    def _end(self, context: bpy.types.Context, how: str) -> None:
         runner = self._runner
         context.window_manager.event_timer_remove(self._timer)
         character = context.scene.motionnet.character
@@ -198,7 +209,8 @@ DIRECTIONS = {"FORWARD": (1.0, 0.0, 0.0), "BACKWARD": (-1.0, 0.0, 0.0),
               "LEFT": (0.0, 1.0, 0.0), "RIGHT": (0.0, -1.0, 0.0)}
 
 
-def key_push(scene, body: str, force, duration: float, frame: int | None = None):
+def key_push(scene: bpy.types.Scene, body: str, force: Iterable[float], duration: float,
+             frame: int | None = None) -> MotionNetPush:
     """A push item in the scene's list at `frame` (the current frame), made the active one."""
     settings = scene.motionnet
     item = settings.pushes.add()
@@ -207,7 +219,8 @@ def key_push(scene, body: str, force, duration: float, frame: int | None = None)
     return item
 
 
-def _set_push(item, scene, body: str, force, duration: float, frame: int | None) -> None:
+def _set_push(item: MotionNetPush, scene: bpy.types.Scene, body: str, force: Iterable[float],
+              duration: float, frame: int | None) -> None:
     item.body = body
     item.force = tuple(force)
     item.frame = scene.frame_current if frame is None else frame
@@ -232,7 +245,7 @@ class MOTIONNET_OT_push(bpy.types.Operator):
                                       description="how long the push lasts (s)")
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         if ACTIVE["runner"] is not None:
             return True
         if context.scene.motionnet.character is None:
@@ -240,12 +253,12 @@ class MOTIONNET_OT_push(bpy.types.Operator):
             return False
         return True
 
-    def invoke(self, context, event):
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         settings = context.scene.motionnet
         self.force, self.duration = settings.push_force, settings.push_duration
         return self.execute(context)
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         force = tuple(self.force * c for c in DIRECTIONS[self.direction])
         runner = ACTIVE["runner"]
         if runner is not None:
@@ -268,7 +281,7 @@ class MOTIONNET_OT_push(bpy.types.Operator):
         return {"FINISHED"}
 
 
-def _active_body(context, character) -> str:
+def _active_body(context: bpy.types.Context, character: Character) -> str:
     """The active bone's body, else the root's child nearest the COM (the torso)."""
     names = {body.name for body in character.bodies}
     bone = getattr(context, "active_pose_bone", None) or getattr(context, "active_bone", None)
@@ -278,12 +291,13 @@ def _active_body(context, character) -> str:
     return max(children, key=lambda b: b.mass).name if children else character.root.name
 
 
-def _push_owner(context):
+def _push_owner(context: bpy.types.Context) -> MotionNetSceneSettings | None:
     settings = context.scene.motionnet
     return settings if settings.character is not None else None
 
 
-def _fill_push(context, settings, item) -> None:
+def _fill_push(context: bpy.types.Context, settings: MotionNetSceneSettings,
+               item: MotionNetPush) -> None:
     """The active bone's body (else the torso), forward with the panel's force and duration,
     at the current frame; CharacterError when the character's bones do not match it."""
 
@@ -301,8 +315,6 @@ MOTIONNET_OT_push_add = list_ops.list_operator(
 MOTIONNET_OT_push_remove = list_ops.list_operator(
     PUSHES, "REMOVE", "motionnet.push_remove", "Remove Keyed Push",
     "Remove the selected keyed push")
-
-
 
 
 classes = (MOTIONNET_OT_simulate, MOTIONNET_OT_push, MOTIONNET_OT_push_add,

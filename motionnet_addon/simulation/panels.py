@@ -6,18 +6,25 @@ Gains sub-panel (the character's per-joint gains, character/joint_gains.py)."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import bpy
 
 from ..character import joint_gains
 from ..simulation.operators import ACTIVE
 from ..ui.sidebar import SidebarPanel
 
+if TYPE_CHECKING:
+    from .props import MotionNetPush
+
 
 class MOTIONNET_UL_pushes(bpy.types.UIList):
     """Keyed pushes: body, start frame, force and duration."""
 
-    def draw_item(self, context, layout, data, item, icon, active_data, active_property,
-                  index=0, flt_flag=0) -> None:
+    def draw_item(self, context: bpy.types.Context, layout: bpy.types.UILayout,
+                  data: bpy.types.AnyType, item: MotionNetPush, icon: int,
+                  active_data: bpy.types.AnyType, active_property: str, index: int = 0,
+                  flt_flag: int = 0) -> None:
         row = layout.row(align=True)
         force = sum(f * f for f in item.force) ** 0.5
         row.label(text=f"{item.body or '?'}  {force:.0f} N", icon="FORCE_FORCE")
@@ -28,7 +35,7 @@ class MOTIONNET_UL_pushes(bpy.types.UIList):
 class MOTIONNET_PT_simulation(SidebarPanel, bpy.types.Panel):
     bl_label = "Simulation"
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         settings = context.scene.motionnet
         column = layout.column(align=True)
@@ -69,13 +76,14 @@ class MOTIONNET_PT_simulation(SidebarPanel, bpy.types.Panel):
 
 
 class MOTIONNET_PT_joint_gains(SidebarPanel, bpy.types.Panel):
-    """Each joint's kp, kd and torque limit, as the character description holds them."""
+    """Each joint's kp, kd and torque limit: the character's per-joint gains, which every run
+    of it uses."""
 
     bl_label = "Joint Gains"
     bl_parent_id = "MOTIONNET_PT_simulation"
     bl_options = {"DEFAULT_CLOSED"}
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         joint_gains.draw(self.layout, context)
 
 

@@ -10,18 +10,19 @@ from ..nodes.fcurves import assign_to_character
 from ..nodes.identity import TREE_IDNAME
 
 
-def _is_controller(self, tree) -> bool:
+def _is_controller(self: MotionNetSceneSettings, tree: bpy.types.NodeTree) -> bool:
     return tree.bl_idname == TREE_IDNAME and not tree.is_group
 
 
-def _assign(self, context) -> None:
+def _assign(self: MotionNetSceneSettings, context: bpy.types.Context) -> None:
     """The selected character shows the selected controller's curves in the Graph Editor."""
     if self.character is not None and self.tree is not None:
 
         assign_to_character(self.tree, self.character)
 
 
-def _character_bodies(self, context, edit_text: str) -> list[str]:
+def _character_bodies(self: MotionNetPush, context: bpy.types.Context,
+                      edit_text: str) -> list[str]:
     """The scene character's bodies (one bone each), for the push's Body field."""
     character = self.id_data.motionnet.character
     if character is None:

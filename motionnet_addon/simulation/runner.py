@@ -19,6 +19,7 @@ import math
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -37,6 +38,9 @@ from ..errors import CharacterError, MotionNetError
 from ..nodes import live
 from ..nodes.convert import tree_to_graph
 from ..nodes.fcurves import scene_fps
+
+if TYPE_CHECKING:
+    import bpy
 
 
 class PushError(MotionNetError, ValueError):
@@ -60,15 +64,16 @@ def check_push(push: Push, bodies: Iterable[str], where: str) -> None:
         raise PushError(f"{where}: the start must be a finite time, got {push.start}")
 
 
-def keyed_pushes(scene, fps: float) -> list[tuple[str, Push]]:
+def keyed_pushes(scene: bpy.types.Scene, fps: float) -> list[tuple[str, Push]]:
     """The pushes keyed in `scene`'s MotionNet settings as (where, Push), start times in
     seconds from the scene's start frame (checked when they are scheduled)."""
     pushes = []
     for index, item in enumerate(scene.motionnet.pushes):
         where = f"push {index + 1} ({item.body or 'no body'} at frame {item.frame})"
         start = (item.frame - scene.frame_start) / fps
-        pushes.append((where, Push(item.body, tuple(float(f) for f in item.force), start,
-                                   float(item.duration))))
+        # a size-3 vector property (check_push checks the length when it is scheduled)
+        force = cast(tuple[float, float, float], tuple(float(f) for f in item.force))
+        pushes.append((where, Push(item.body, force, start, float(item.duration))))
     return pushes
 
 
@@ -83,7 +88,7 @@ class RunSettings:
     stiffness: float = 1.0
 
     @classmethod
-    def of_scene(cls, scene) -> RunSettings:
+    def of_scene(cls, scene: bpy.types.Scene) -> RunSettings:
         settings = scene.motionnet
         return cls(settings.physics_hz, settings.animation_hz, settings.gravity,
                    settings.friction, settings.stiffness)
@@ -115,7 +120,8 @@ class SimulationRunner:
     """One run of a character under a controller graph."""
 
     def __init__(self, character: Character, graph: Graph, settings: RunSettings = RunSettings(),
-                 armature=None, tree=None) -> None:
+                 armature: bpy.types.Object | None = None,
+                 tree: bpy.types.NodeTree | None = None) -> None:
         self.settings = settings
         self.graph = graph
         self.network = compile_graph(graph)  # GraphError names the nodes
@@ -125,7 +131,7 @@ class SimulationRunner:
         self.controller = NetworkController(
             self.sim, self.network, base=ControlTargets(stiffness=settings.stiffness))
         self.sim.controller = self.controller
-        self.writer = None
+        self.writer: PoseWriter | None = None
         if armature is not None:
 
             self.writer = PoseWriter(armature, character, self.sim.index.body_ids)
@@ -143,7 +149,8 @@ class SimulationRunner:
         self._wall = 0.0
 
     @classmethod
-    def from_scene(cls, scene, fps: float | None = None, write_pose: bool = True):
+    def from_scene(cls, scene: bpy.types.Scene, fps: float | None = None,
+                   write_pose: bool = True) -> SimulationRunner:
         """The run the scene's MotionNet settings describe (character, controller, physics,
         keyed pushes), its trajectories read in the scene's frames (`fps`: the scene's rate);
         PushError if a keyed push cannot be scheduled."""
@@ -239,7 +246,8 @@ class SimulationRunner:
             self.sim.push(push.body, push.force, push.duration, start=push.start)
             self.scheduled.append((where, push))
 
-    def push(self, body: str, force, duration: float, heading: bool = False) -> None:
+    def push(self, body: str, force: Iterable[float], duration: float,
+             heading: bool = False) -> None:
         """Push `body` with `force` (N, world; or in the character's heading frame)."""
         force = np.asarray(force, dtype=np.float64)
         if heading:

@@ -21,12 +21,16 @@ import sys
 import tempfile
 import time
 from dataclasses import dataclass
+from typing import IO, TYPE_CHECKING
 
 import bpy
 
 from ...physics import kernel_cache
 from ...physics.package_start import start_code
 from .. import loader
+
+if TYPE_CHECKING:
+    from ...physics.step_kernel import Prepared
 
 POLL_SECONDS = 0.25
 # run by the warm-up process: prints what step_kernel.prepare did, as JSON
@@ -42,10 +46,10 @@ class WarmUp:
     """This process's warm-up: the compiling process, what it did, then the load here."""
 
     process: subprocess.Popen | None = None
-    output: object | None = None  # the process's stdout and stderr (a temporary file)
+    output: IO[str] | None = None  # the process's stdout and stderr (a temporary file)
     began: float = 0.0
     background: dict | None = None  # the process's step_kernel.Prepared, as a dict
-    prepared: object | None = None  # physics.step_kernel.Prepared of the load in Blender
+    prepared: Prepared | None = None  # physics.step_kernel.Prepared of the load in Blender
     error: str = ""
     told: bool = False  # whether an operator has reported the result
 
@@ -106,6 +110,7 @@ def _schedule() -> None:
 
 def _poll() -> float | None:
     """Blender's timer: until the process is done, then the load into Blender."""
+    assert STATE.process is not None  # scheduled only while the process runs
     if STATE.process.poll() is None:
         return POLL_SECONDS
     _finish()
@@ -116,6 +121,7 @@ def _finish() -> None:
     """Read what the process did and load the cached kernel here (the main thread)."""
     if not STATE.running:
         return
+    assert STATE.process is not None and STATE.output is not None  # running: start() set them
     STATE.output.seek(0)
     text = STATE.output.read()
     STATE.output.close()
@@ -135,6 +141,7 @@ def wait(timeout: float | None = None) -> bool:
     """Block until the warm-up is done, loading the kernel here (at once when it is); False on
     a timeout."""
     if STATE.running:
+        assert STATE.process is not None  # running: start() set it
         try:
             STATE.process.wait(timeout)
         except subprocess.TimeoutExpired:
@@ -164,10 +171,11 @@ def describe_background() -> str:
         what = f"compiled in the background in {done.get('seconds', 0.0):.1f} s ({cached})"
     else:
         what = "found in the cache in the background"
+    assert STATE.prepared is not None  # the warm-up is done without an error
     return f"{what}, then {describe(STATE.prepared)}"
 
 
-def describe(prepared) -> str:
+def describe(prepared: Prepared) -> str:
     """What `step_kernel.prepare` did here, in words."""
     if prepared.how == "compiled":
         return f"compiled in {prepared.seconds:.1f} s"

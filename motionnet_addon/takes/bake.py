@@ -16,6 +16,7 @@ muting the older takes.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, cast
 
 import bpy
 import numpy as np
@@ -25,6 +26,9 @@ from ..nodes.fcurves import ensure_channelbag_for_slot
 from ..simulation.runner import SimulationRunner
 from .panels import TAKE_NAME
 
+if TYPE_CHECKING:
+    from ...physics.simulation import Simulation, StatefulController
+
 _LINEAR = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["LINEAR"].value
 
 # Blender 5.0's `fcurves.new` takes the group; 4.4/4.5 have no `group_name` parameter
@@ -32,7 +36,8 @@ _FCURVES_NEW_HAS_GROUP = "group_name" in bpy.types.ActionChannelbagFCurves.bl_rn
     "new"].parameters
 
 
-def _new_grouped_fcurve(bag, path: str, index: int, group: str):
+def _new_grouped_fcurve(bag: bpy.types.ActionChannelbag, path: str, index: int,
+                        group: str) -> bpy.types.FCurve:
     """An F-curve of `bag` in the channel group `group` (made on first use)."""
     if _FCURVES_NEW_HAS_GROUP:
         return bag.fcurves.new(path, index=index, group_name=group)
@@ -41,7 +46,7 @@ def _new_grouped_fcurve(bag, path: str, index: int, group: str):
     return fcurve
 
 
-def next_take_name(obj) -> str:
+def next_take_name(obj: bpy.types.Object) -> str:
     """"Take N" after the highest take number on the object's NLA tracks."""
     numbers = [0]
     if obj.animation_data is not None:
@@ -59,21 +64,21 @@ class _StepRecorder:
     the state at `data.time`: the moment to record a frame that falls inside a tick. Everything
     else is the controller's own."""
 
-    def __init__(self, controller, baker: TakeBaker) -> None:
+    def __init__(self, controller: StatefulController, baker: TakeBaker) -> None:
         self.controller = controller
         self.baker = baker
 
-    def on_tick(self, sim) -> None:
+    def on_tick(self, sim: Simulation) -> None:
         self.controller.on_tick(sim)
 
-    def before_step(self, sim) -> None:
+    def before_step(self, sim: Simulation) -> None:
         self.baker._record_if_due()
         self.controller.before_step(sim)
 
-    def get_state(self):
+    def get_state(self) -> object:
         return self.controller.get_state()
 
-    def set_state(self, state) -> None:
+    def set_state(self, state: object) -> None:
         self.controller.set_state(state)
 
 
@@ -84,8 +89,8 @@ class TakeBaker:
     pushes and the keys alike); the take lasts (frame_end - frame_start) / fps seconds at any
     frame rate."""
 
-    def __init__(self, runner: SimulationRunner, obj, frame_start: int, frame_end: int,
-                 fps: float) -> None:
+    def __init__(self, runner: SimulationRunner, obj: bpy.types.Object, frame_start: int,
+                 frame_end: int, fps: float) -> None:
         if frame_end <= frame_start:
             raise ValueError(f"the frame range {frame_start}..{frame_end} is empty")
         if not (math.isfinite(fps) and fps > 0):
@@ -154,7 +159,8 @@ class TakeBaker:
         sim = runner.sim
         saved, runner.writer = runner.writer, None  # record only: the pose stays untouched
         controller = sim.controller
-        sim.controller = _StepRecorder(controller, self)
+        # the run's NetworkController (SimulationRunner sets it), which keeps a state
+        sim.controller = _StepRecorder(cast("StatefulController", controller), self)
         try:
             while self.done < self.total_ticks and ticks > 0:
                 report = runner.tick()
@@ -185,7 +191,7 @@ class TakeBaker:
         positions = np.where(weight == 0.0, self.body_positions[low], positions)
         return positions, rotations
 
-    def finish(self, name: str | None = None):
+    def finish(self, name: str | None = None) -> bpy.types.NlaTrack:
         """Write what was simulated as a new Action on a new NLA track; returns the track."""
         obj = self.obj
         name = name or next_take_name(obj)

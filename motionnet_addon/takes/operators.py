@@ -21,12 +21,12 @@ class MOTIONNET_OT_bake_take(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     @classmethod
-    def poll(cls, context) -> bool:
+    def poll(cls, context: bpy.types.Context) -> bool:
         settings = context.scene.motionnet
         return settings.character is not None and settings.tree is not None and \
             ACTIVE["runner"] is None
 
-    def _start(self, context) -> bool:
+    def _start(self, context: bpy.types.Context) -> bool:
         TakeBaker = loader.load('motionnet_addon.takes.bake').TakeBaker
 
         runner = make_runner(self, context, write_pose=False)
@@ -42,7 +42,7 @@ class MOTIONNET_OT_bake_take(bpy.types.Operator):
         context.window_manager.progress_begin(0, self._baker.total_ticks)
         return True
 
-    def _finish(self, context):
+    def _finish(self, context: bpy.types.Context) -> set[str]:
         baker = self._baker
         context.window_manager.progress_end()
         baker.runner.finish()
@@ -54,14 +54,14 @@ class MOTIONNET_OT_bake_take(bpy.types.Operator):
         self.report({"INFO"}, f"baked {track.name}: {baker.done} ticks, {report.falls} falls")
         return {"FINISHED"}
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         if not self._start(context):
             return {"CANCELLED"}
         while not self._baker.step(BAKE_TICKS_PER_EVENT):
             context.window_manager.progress_update(self._baker.done)
         return self._finish(context)
 
-    def invoke(self, context, event):
+    def invoke(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         if bpy.app.background or context.window is None:  # no events would ever come
             return self.execute(context)
         if not self._start(context):
@@ -70,7 +70,7 @@ class MOTIONNET_OT_bake_take(bpy.types.Operator):
         context.window_manager.modal_handler_add(self)
         return {"RUNNING_MODAL"}
 
-    def modal(self, context, event):
+    def modal(self, context: bpy.types.Context, event: bpy.types.Event) -> set[str]:
         if event.type == "ESC" and event.value == "PRESS":
             context.window_manager.event_timer_remove(self._timer)
             context.window_manager.progress_end()

@@ -18,7 +18,7 @@ TAKE_NAME = re.compile(r"Take (\d+)$")
 class MOTIONNET_PT_takes(SidebarPanel, bpy.types.Panel):
     bl_label = "Takes"
 
-    def draw(self, context) -> None:
+    def draw(self, context: bpy.types.Context) -> None:
         layout = self.layout
         scene = context.scene
         row = layout.row(align=True)

@@ -10,6 +10,7 @@ property directly (`get_float`, `set_float`), so numbers pass through Blender bi
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any, cast
 
 import bpy
 
@@ -21,46 +22,48 @@ def key(name: str) -> str:
     return PREFIX + name
 
 
-def get_float(owner, name: str, default: float) -> float:
+def get_float(owner: bpy.types.bpy_struct, name: str, default: float) -> float:
     return float(owner.get(key(name), default))
 
 
-def set_float(owner, name: str, value: float) -> None:
+def set_float(owner: bpy.types.bpy_struct, name: str, value: float) -> None:
     owner[key(name)] = float(value)
 
 
-def get_vector(owner, name: str, default: Sequence[float]) -> tuple[float, float, float]:
+def get_vector(owner: bpy.types.bpy_struct, name: str,
+               default: Sequence[float]) -> tuple[float, float, float]:
+    # three numbers: the storage of a size-3 vector property and its 3-vector default
     value = owner.get(key(name))
     if value is None:
-        return tuple(float(v) for v in default)
-    return tuple(float(v) for v in value)
+        return cast(tuple[float, float, float], tuple(float(v) for v in default))
+    return cast(tuple[float, float, float], tuple(float(v) for v in value))
 
 
-def set_vector(owner, name: str, value: Sequence[float]) -> None:
+def set_vector(owner: bpy.types.bpy_struct, name: str, value: Sequence[float]) -> None:
     owner[key(name)] = [float(v) for v in value]
 
 
-def float_property(storage: str, default: float = 0.0, **options) -> bpy.props.FloatProperty:
+def float_property(storage: str, default: float = 0.0, **options: Any) -> bpy.props.FloatProperty:
     """A FloatProperty whose value lives, in double precision, in the ID property
     `mn_<storage>` (`storage` is usually the RNA name)."""
 
-    def getter(self) -> float:
+    def getter(self: bpy.types.bpy_struct) -> float:
         return get_float(self, storage, default)
 
-    def setter(self, value: float) -> None:
+    def setter(self: bpy.types.bpy_struct, value: float) -> None:
         set_float(self, storage, value)
 
     return bpy.props.FloatProperty(get=getter, set=setter, default=default, **options)
 
 
 def vector_property(storage: str, default: Sequence[float] = (0.0, 0.0, 0.0),
-                    **options) -> bpy.props.FloatVectorProperty:
+                    **options: Any) -> bpy.props.FloatVectorProperty:
     """A 3-vector FloatVectorProperty stored as a double array in `mn_<storage>`."""
 
-    def getter(self) -> tuple[float, float, float]:
+    def getter(self: bpy.types.bpy_struct) -> tuple[float, float, float]:
         return get_vector(self, storage, default)
 
-    def setter(self, value) -> None:
+    def setter(self: bpy.types.bpy_struct, value: Sequence[float]) -> None:
         set_vector(self, storage, value)
 
     return bpy.props.FloatVectorProperty(get=getter, set=setter, size=3,

@@ -70,7 +70,7 @@ def _target(spec: ListSpec, action: str, size: int, index: int) -> int:
     return target
 
 
-def can_edit(spec: ListSpec, action: str, context, index: int = -1) -> bool:
+def can_edit(spec: ListSpec, action: str, context: bpy.types.Context, index: int = -1) -> bool:
     """Whether `edit` would do `action` (the per-list operators' poll)."""
     owner = spec.owner(context)
     if owner is None:
@@ -84,7 +84,7 @@ def can_edit(spec: ListSpec, action: str, context, index: int = -1) -> bool:
     return True
 
 
-def edit(spec: ListSpec, action: str, context, index: int = -1) -> None:
+def edit(spec: ListSpec, action: str, context: bpy.types.Context, index: int = -1) -> None:
     """Do `action` on row `index` (-1: the active row) of `spec`'s list; the active row follows
     the edited one. ListEditError, with nothing changed, when the edit cannot be made."""
     if action not in ACTIONS:
@@ -119,7 +119,8 @@ def edit(spec: ListSpec, action: str, context, index: int = -1) -> None:
         spec.changed(context, owner, action)
 
 
-def _execute(operator, context, spec: ListSpec, action: str, index: int) -> set[str]:
+def _execute(operator: bpy.types.Operator, context: bpy.types.Context, spec: ListSpec,
+             action: str, index: int) -> set[str]:
     try:
         edit(spec, action, context, index)
     except MotionNetError as error:
@@ -148,7 +149,7 @@ class MOTIONNET_OT_list_edit(bpy.types.Operator):
         name="Row", default=-1, min=-1,
         description="the row to remove or move (-1: the list's active row)")
 
-    def execute(self, context):
+    def execute(self, context: bpy.types.Context) -> set[str]:
         spec = LISTS.get(self.list)
         if spec is None:
             self.report({"ERROR"}, f"no list '{self.list}'; lists: {', '.join(sorted(LISTS))}")
@@ -163,10 +164,10 @@ def list_operator(spec: ListSpec, action: str, idname: str, label: str,
     if action not in ACTIONS:
         raise ValueError(f"unknown list action '{action}'")
 
-    def poll(cls, context) -> bool:
+    def poll(cls: type[bpy.types.Operator], context: bpy.types.Context) -> bool:
         return can_edit(spec, action, context)
 
-    def execute(self, context):
+    def execute(self: bpy.types.Operator, context: bpy.types.Context) -> set[str]:
         return _execute(self, context, spec, action, -1)
 
     name = "MOTIONNET_OT_" + idname.split(".", 1)[1]

@@ -11,11 +11,16 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import bpy
 import numpy as np
 
 from .. import loader
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 FONT_SCALE = 0.4
 INK = (40, 40, 40)
@@ -26,7 +31,7 @@ PALETTE = ((180, 119, 31), (14, 127, 255), (44, 160, 44), (40, 39, 214), (189, 1
 MARGINS = (64, 20, 34, 44)  # left, right, top, bottom
 
 
-def _cv2():
+def _cv2() -> ModuleType:
     return loader.opencv("the plots need")
 
 
@@ -94,7 +99,7 @@ def _canvas(size: tuple[int, int]) -> np.ndarray:
     return np.full((height, width, 3), 255, np.uint8)
 
 
-def _finite(values, what: str) -> np.ndarray:
+def _finite(values: ArrayLike, what: str) -> np.ndarray:
     array = np.asarray(values, dtype=np.float64).ravel()
     if array.size == 0:
         raise ValueError(f"{what} is empty")
@@ -109,8 +114,8 @@ def line_plot(series: Mapping[str, tuple[Sequence[float], Sequence[float]]], *, 
     if not series:
         raise ValueError("line_plot needs at least one series")
     data = {}
-    for name, (x, y) in series.items():
-        x, y = _finite(x, f"series '{name}' x"), _finite(y, f"series '{name}' y")
+    for name, (raw_x, raw_y) in series.items():
+        x, y = _finite(raw_x, f"series '{name}' x"), _finite(raw_y, f"series '{name}' y")
         if x.shape != y.shape:
             raise ValueError(f"series '{name}': {x.size} x values but {y.size} y values")
         data[name] = (x, y)
@@ -151,20 +156,20 @@ def scatter_plot(x: Sequence[float], y: Sequence[float], values: Sequence[float]
                  size: tuple[int, int] = (640, 400)) -> np.ndarray:
     """Points at (x, y) coloured by `values` (blue low, red high) with a colour bar."""
     cv2 = _cv2()
-    x, y, values = (_finite(x, "scatter x"), _finite(y, "scatter y"),
-                    _finite(values, "scatter values"))
-    if not x.size == y.size == values.size:
-        raise ValueError(f"scatter_plot: {x.size} x, {y.size} y and {values.size} values")
+    xs, ys, vs = (_finite(x, "scatter x"), _finite(y, "scatter y"),
+                  _finite(values, "scatter values"))
+    if not xs.size == ys.size == vs.size:
+        raise ValueError(f"scatter_plot: {xs.size} x, {ys.size} y and {vs.size} values")
     image = _canvas(size)
-    keep = np.isfinite(x) & np.isfinite(y) & np.isfinite(values)
+    keep = np.isfinite(xs) & np.isfinite(ys) & np.isfinite(vs)
     if not keep.any():
         raise ValueError("scatter_plot: no finite point")
-    x, y, values = x[keep], y[keep], values[keep]
-    axes = _Axes(image, x, y, title, x_label, y_label, right_margin=90)
-    low, high = float(values.min()), float(values.max())
-    unit = (values - low) / (high - low) if high > low else np.full(values.shape, 0.5)
+    xs, ys, vs = xs[keep], ys[keep], vs[keep]
+    axes = _Axes(image, xs, ys, title, x_label, y_label, right_margin=90)
+    low, high = float(vs.min()), float(vs.max())
+    unit = (vs - low) / (high - low) if high > low else np.full(vs.shape, 0.5)
     colours = _colour_map(unit)
-    for a, b, colour in zip(x, y, colours, strict=True):
+    for a, b, colour in zip(xs, ys, colours, strict=True):
         cv2.circle(image, axes.pixel(a, b), 4, tuple(int(c) for c in colour), -1, cv2.LINE_AA)
     x0, y0, x1, y1 = axes.box
     bar_left = x1 + 14
@@ -197,7 +202,7 @@ def save_png(images: np.ndarray | Sequence[np.ndarray], path: str | Path) -> Pat
     return path
 
 
-def show_image(path: str | Path, name: str):
+def show_image(path: str | Path, name: str) -> bpy.types.Image:
     """The PNG as the Image datablock `name`, reloaded if it exists (so panels show it)."""
 
     path = Path(path)

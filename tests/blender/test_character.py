@@ -1,15 +1,22 @@
-"""The character as an armature: bones from the physics bodies, proxies, pose write-back."""
+"""The character as an armature: bones from the physics bodies, proxies, its joint gains list,
+pose write-back."""
 
 from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
 
 import bpy
 import mujoco
 import numpy as np
 import pytest
-from motionnet.motionnet_addon.character import armature
+from bpy_extras.object_utils import world_to_camera_view
+from motionnet.motionnet_addon.character import armature, joint_gains
 from motionnet.motionnet_addon.character.operators import add_humanoid
+from motionnet.motionnet_addon.errors import CharacterError
 from motionnet.physics import character_json
 from motionnet.physics.humanoid import default_humanoid
+from motionnet.physics.mjcf_import import import_mjcf
 from motionnet.physics.rotation import matrix_angle
 from motionnet.physics.simulation import Simulation
 
@@ -31,9 +38,10 @@ def test_humanoid_armature_has_a_bone_and_a_proxy_per_body(empty_file):
     assert all(p.parent_type == "BONE" for p in proxies)
     assert character_json.loads(obj.motionnet.character_json) == character
     assert scene.motionnet.character == obj
+    assert [item.name for item in obj.motionnet_joint_gains] == \
+        [body.name for body in character.bodies if body.joint is not None]
+    assert joint_gains.in_sync(obj) and armature.character_of(obj) == character
     # the character is in front of the camera: its pelvis projects inside the frame
-    from bpy_extras.object_utils import world_to_camera_view
-
     view = world_to_camera_view(scene, scene.camera, obj.matrix_world @
                                 obj.data.bones["pelvis"].head_local)
     assert 0.0 < view.x < 1.0 and 0.0 < view.y < 1.0 and view.z > 0.0
@@ -89,9 +97,6 @@ def test_pose_backup_restores_the_pose(empty_file):
 
 
 def test_mjcf_import_creates_the_matching_armature(empty_file):
-    import importlib.util
-    from pathlib import Path
-
     spec = importlib.util.find_spec("dm_control")
     if spec is None:
         pytest.skip("dm-control (pyproject model-packages) is not installed")
@@ -99,12 +104,24 @@ def test_mjcf_import_creates_the_matching_armature(empty_file):
     before = set(bpy.data.objects)
     assert bpy.ops.motionnet.import_mjcf(filepath=str(path)) == {"FINISHED"}
     obj = bpy.context.scene.motionnet.character
-    from motionnet.physics.mjcf_import import import_mjcf
-
     character = import_mjcf(path).character
     assert sorted(b.name for b in obj.data.bones) == sorted(b.name for b in character.bodies)
     proxies = [o for o in set(bpy.data.objects) - before if o.parent == obj]
     assert len(proxies) == sum(len(b.geoms) for b in character.bodies)
+    # imported with its joint gains list: what a run of it simulates
+    assert [item.name for item in obj.motionnet_joint_gains] == \
+        [body.name for body in character.bodies if body.joint is not None]
+    assert joint_gains.in_sync(obj) and armature.character_of(obj) == character
+
+
+def test_character_of_refuses_what_is_no_character(empty_file):
+    obj = add_humanoid(bpy.context, new_scene=False)
+    obj.motionnet.character_json = "{"
+    assert len(obj.motionnet_joint_gains) == 0  # no joints to list
+    with pytest.raises(CharacterError, match="cannot be read"):
+        armature.character_of(obj)
+    with pytest.raises(CharacterError, match="not a MotionNet character"):
+        armature.character_of(None)
 
 
 def test_a_bad_mjcf_file_is_reported_and_creates_nothing(empty_file, tmp_path):

@@ -301,9 +301,9 @@ def test_without_opencv_plots_raise_a_typed_error_naming_the_fix():
 def test_the_opencv_install_hint_names_each_familys_pinned_opencv():
     """The hint of plots.py and the Kinect panel names the OpenCV whose wheels fit Blender's
     numpy: the one each family pins."""
-    from motionnet.motionnet_addon import loader as _deps
+    from motionnet.motionnet_addon import loader
 
     for line in build_extension.families():
         versions = build_extension.pins(line.python)
         major = int(versions["numpy"].split(".")[0])
-        assert _deps.OPENCV_FOR_NUMPY[major] == versions["opencv-contrib-python-headless"]
+        assert loader.OPENCV_FOR_NUMPY[major] == versions["opencv-contrib-python-headless"]

@@ -214,12 +214,13 @@ def test_generate_and_train_through_the_operators(empty_file, shadow_hand, tmp_p
     assert "RMSE" in settings.status
 
 
-def test_cancel_leaves_no_half_written_model(empty_file, shadow_hand, tmp_path):
-    """The session the Train operator drives, in its thread, stopped by the Cancel operator."""
+def test_the_cancel_operator_stops_training(empty_file, shadow_hand, tmp_path):
+    """The session the Train operator drives, in its thread, stopped by the Cancel operator:
+    nothing is written (the job itself: tests/handnet/test_jobs.py)."""
+    from motionnet.handnet.jobs import NetworkParams, TrainingSession
     from motionnet.handnet.preprocess import PreprocessConfig
     from motionnet.handnet.synthetic_dataset import SyntheticSettings, synthetic_dataset
     from motionnet.handnet.training import TrainingConfig
-    from motionnet.motionnet_addon.handnet.session import NetworkParams, TrainingSession
 
     data = synthetic_dataset(SyntheticSettings(str(shadow_hand), rays=48), 24, 5, 1,
                              PreprocessConfig(image_size=16))
@@ -227,9 +228,8 @@ def test_cancel_leaves_no_half_written_model(empty_file, shadow_hand, tmp_path):
     path.write_bytes(b"the previous model")
     session = TrainingSession(data, NetworkParams(hidden=50, classes=5),
                               TrainingConfig(epochs=100_000, block=4), path)
-    began = time.perf_counter()
+    assert not ops_handnet.MOTIONNET_OT_cancel_hand_job.poll(bpy.context)  # no job yet
     session.start()
-    assert time.perf_counter() - began < 0.2  # the caller is not blocked
     deadline = time.perf_counter() + 20.0
     while session.poll().epochs_done < 2 and not session.poll().done:
         assert time.perf_counter() < deadline, "training made no progress"

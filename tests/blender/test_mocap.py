@@ -1,6 +1,7 @@
 """Motion capture (thesis 3.5): the CMU walk through Blender's BVH importer, the retarget onto
 the default humanoid, SampledTrajectory nodes in the controller, and a simulated take whose
-arms follow the mocap while the standing controller keeps the character up."""
+arms follow the mocap while the standing controller keeps the character up. What needs no
+Blender (physics/mocap.py on synthetic takes) is tested in tests/test_mocap_retarget.py."""
 
 from __future__ import annotations
 
@@ -12,18 +13,20 @@ import numpy as np
 import pytest
 from mathutils import Matrix, Vector
 from motionnet.motionnet_addon.character.operators import add_humanoid
+from motionnet.motionnet_addon.errors import MotionNetError
 from motionnet.motionnet_addon.mocap import operators as ops_mocap
 from motionnet.motionnet_addon.mocap import retarget as mocap
 from motionnet.motionnet_addon.nodes.convert import graph_to_tree, tree_to_graph
 from motionnet.motionnet_addon.simulation.runner import SimulationRunner
 from motionnet.node_tree.json_format import load
+from motionnet.physics import mocap as pure
 from motionnet.physics.humanoid import default_humanoid
 from motionnet.physics.rotation import quat_from_axis_angle
 
 ROOT = Path(__file__).resolve().parents[2]
 BVH = ROOT.parent / "shared" / "realdata" / "bvh" / "cmu_131_01_walk.bvh"
 STANDING = ROOT / "controllers" / "standing.json"
-ARMS = mocap.DRIVE_GROUPS["ARMS"]
+ARMS = pure.DRIVE_GROUPS["ARMS"]
 WALK = (241, 600)  # BVH frames 241-600: 3 s of the walk, the arms swinging and bending
 TOLERANCE = 0.15  # rad, RMS of joint angle minus mocap angle over 0.5-3 s of the take
 
@@ -36,7 +39,7 @@ def bvh() -> Path:
 
 
 @pytest.fixture(scope="module")
-def clip(bvh) -> mocap.MocapClip:
+def clip(bvh) -> pure.MocapClip:
     """The walk, imported once for the tests that only read it."""
     return mocap.import_bvh(bpy.context, bvh)[0]
 
@@ -68,7 +71,7 @@ def test_cmu_walk_imports_at_120_fps_in_metres_and_leaves_nothing_behind(empty_f
     assert clip.frame_count == 994 and clip.rate == 120.0
     assert clip.duration == pytest.approx(993 / 120.0)
     hips = clip.positions("Hips")
-    assert hips[0, 2] == pytest.approx(_first_hips_height(bvh) * mocap.CMU_SCALE, abs=1e-5)
+    assert hips[0, 2] == pytest.approx(_first_hips_height(bvh) * pure.CMU_SCALE, abs=1e-5)
     assert 0.85 < hips[0, 2] < 1.05  # metres: the file's units are CMU's inches / 0.45
     head = clip.positions("Head")[:, 2]
     assert 1.25 < head.mean() < 1.6
@@ -95,10 +98,10 @@ def test_clip_matrices_are_blenders_evaluated_pose(empty_file, bvh):
 
 def test_default_map_finds_every_joint_and_body(clip):
     character = default_humanoid()
-    mocap.check_map(mocap.CMU_MAP, clip, character)  # raises if a name is missing
-    assert set(mocap.CMU_MAP.values()) == {body.name for body in character.bodies}
-    assert set(mocap.CMU_MAP) <= set(clip.joints)
-    result = mocap.retarget(clip, character, mocap.CMU_MAP,
+    pure.check_map(pure.CMU_MAP, clip, character)  # raises if a name is missing
+    assert set(pure.CMU_MAP.values()) == {body.name for body in character.bodies}
+    assert set(pure.CMU_MAP) <= set(clip.joints)
+    result = pure.retarget(clip, character, pure.CMU_MAP,
                             [b.name for b in character.bodies[1:]])
     assert set(result.tracks) == {b.name for b in character.bodies[1:]}
     # the BVH faces -y (its toes point there), ours +x: a quarter turn about z
@@ -111,7 +114,7 @@ def test_default_map_finds_every_joint_and_body(clip):
 
 def test_unknown_names_in_a_user_map_raise_and_leave_the_tree_unchanged(scene, bvh):
     obj = scene.motionnet.character
-    user_map = dict(mocap.CMU_MAP)
+    user_map = dict(pure.CMU_MAP)
     user_map["LeftArmm"] = user_map.pop("LeftShoulder")
     user_map["LeftElbow"] = "left_elbow"
     mocap.set_retarget_map(obj, user_map)
@@ -123,6 +126,9 @@ def test_unknown_names_in_a_user_map_raise_and_leave_the_tree_unchanged(scene, b
         mocap.import_mocap(bpy.context, bvh, bodies=ARMS, into="TREE")
     assert raised.value.joints == ("LeftArmm",) and raised.value.bodies == ("left_elbow",)
     assert "LeftArmm" in str(raised.value) and "left_elbow" in str(raised.value)
+    # physics.mocap's error, raised as the add-on's: a MotionNetError the operator reports
+    assert isinstance(raised.value, MotionNetError)
+    assert isinstance(raised.value, pure.RetargetMapError)
     with pytest.raises(RuntimeError, match="LeftArmm.*left_elbow"):  # the operator reports it
         bpy.ops.motionnet.import_mocap(filepath=str(bvh), into="COPY")
     assert scene.motionnet.tree == tree
@@ -156,7 +162,7 @@ def test_trajectory_samples_are_the_retargeted_joint_angles(scene, bvh):
     tree = scene.motionnet.tree
     graph = tree_to_graph(tree)
     clip, armature = mocap.import_bvh(bpy.context, bvh, keep_armature=True)
-    alignment = Matrix(mocap.retarget(clip, default_humanoid(), mocap.CMU_MAP, ARMS)
+    alignment = Matrix(pure.retarget(clip, default_humanoid(), pure.CMU_MAP, ARMS)
                        .alignment.tolist())
     character = default_humanoid()
     for side in ("left", "right"):
@@ -245,7 +251,7 @@ def test_a_second_import_replaces_the_first_in_the_tree(scene, bvh, clip):
     samples = tree_to_graph(tree).node("mocap left_forearm").properties
     assert samples["rate"] == 60.0 and len(samples["samples"]) == 60  # 119/120 s at 60 Hz
     # resampled at the tick rate: every other BVH frame
-    full = mocap.retarget(clip, default_humanoid(), mocap.CMU_MAP, ARMS, (0, 119))
+    full = pure.retarget(clip, default_humanoid(), pure.CMU_MAP, ARMS, (0, 119))
     assert np.allclose(samples["samples"], full.tracks["left_forearm"].samples[0::2][:60],
                        atol=1e-12)
     assert "took over" in scene.motionnet_mocap.status
@@ -280,23 +286,23 @@ def test_a_copy_import_keeps_the_originals_frames_and_places(scene, bvh):
 def test_retarget_map_json_and_list_follow_each_other(scene):
     obj = scene.motionnet.character
     owner = obj.motionnet_retarget
-    assert owner.json == "" and mocap.retarget_map(obj) == mocap.CMU_MAP  # the default
+    assert owner.json == "" and mocap.retarget_map(obj) == pure.CMU_MAP  # the default
     assert bpy.ops.motionnet.retarget_map_preset(preset="CMU_MOTIONBUILDER") == {"FINISHED"}
-    assert mocap.retarget_map(obj) == mocap.CMU_MOTIONBUILDER_MAP
-    assert [(i.joint, i.body) for i in owner.items] == list(mocap.CMU_MOTIONBUILDER_MAP.items())
+    assert mocap.retarget_map(obj) == pure.CMU_MOTIONBUILDER_MAP
+    assert [(i.joint, i.body) for i in owner.items] == list(pure.CMU_MOTIONBUILDER_MAP.items())
     owner.items[3].joint = "LeftUpperArm"  # an edit in the list rewrites the JSON
-    assert mocap.map_from_json(owner.json)["LeftUpperArm"] == "left_upper_arm"
+    assert pure.map_from_json(owner.json)["LeftUpperArm"] == "left_upper_arm"
     assert "LeftArm" not in mocap.retarget_map(obj)
     owner.active_index = 0
     assert bpy.ops.motionnet.retarget_map_remove() == {"FINISHED"}
     assert "Hips" not in mocap.retarget_map(obj) and len(owner.items) == 14
     with pytest.raises(mocap.MocapError, match="left_hand.*both"):
         mocap.set_retarget_map(obj, {"LeftHand": "left_hand", "LeftWrist": "left_hand"})
-    with pytest.raises(mocap.MocapError, match="JSON object"):
-        mocap.map_from_json('["Hips", "pelvis"]')
     owner.json = "{broken"  # a broken map is reported where it is used, by name
-    with pytest.raises(mocap.MocapError, match=f"retarget map of '{obj.name}': not JSON"):
+    with pytest.raises(mocap.MocapError, match=f"retarget map of '{obj.name}': not JSON") as \
+            raised:
         mocap.retarget_map(obj)
+    assert isinstance(raised.value, MotionNetError) and isinstance(raised.value, pure.MocapError)
 
 
 def test_import_menu_panel_and_operator_are_registered(addon):
@@ -307,12 +313,3 @@ def test_import_menu_panel_and_operator_are_registered(addon):
     assert hasattr(bpy.types, "MOTIONNET_UL_retarget")
     assert bpy.ops.motionnet.import_mocap.get_rna_type().properties["into"].default == "COPY"
 
-
-def test_a_body_to_drive_needs_its_parent_in_the_map(clip):
-    partial = {k: v for k, v in mocap.CMU_MAP.items() if v != "left_upper_arm"}
-    with pytest.raises(mocap.MocapError, match="'left_forearm'.*parent 'left_upper_arm'"):
-        mocap.retarget(clip, default_humanoid(), partial, ["left_forearm"])
-    with pytest.raises(mocap.MocapError, match="no BVH joint for it"):
-        mocap.retarget(clip, default_humanoid(), partial, ["left_upper_arm"])
-    with pytest.raises(mocap.MocapError, match="outside"):
-        mocap.retarget(clip, default_humanoid(), mocap.CMU_MAP, ARMS, (0, 5000))

@@ -39,6 +39,11 @@ def test_operator_and_class_names_follow_the_conventions():
                 f"MOTIONNET_OT_{verb}"
         elif issubclass(cls, bpy.types.Panel):
             assert cls.__name__.startswith("MOTIONNET_PT_")
+    # every registered class carries the prefix (a PropertyGroup's name is an RNA type name
+    # shared with every other add-on)
+    unprefixed = [cls.__name__ for cls in motionnet_addon.classes
+                  if not cls.__name__.startswith(("MotionNet", "MOTIONNET_"))]
+    assert unprefixed == []
 
 
 def test_enabling_imports_no_physics_and_compiles_in_another_process():

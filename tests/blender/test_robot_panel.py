@@ -1,6 +1,7 @@
 """The Robot panel end to end: the joint map on the character, postures streamed to the robot
 emulator over a pty, sensor logs back in the panel, the CSV and its plot, the emergency stop, and
-footstep planning over scene objects."""
+footstep planning over scene objects. The session without Blender (the postures an emergency
+stop leaves unexecuted, among others): tests/robot/test_session.py."""
 
 from __future__ import annotations
 
@@ -14,14 +15,16 @@ import bpy
 import numpy as np
 import pytest
 from mathutils import Matrix
-from motionnet.motionnet_addon.character.armature import PoseWriter, character_of, rest_frames
+from motionnet.motionnet_addon.character.armature import PoseWriter, character_of
 from motionnet.motionnet_addon.character.operators import add_humanoid
 from motionnet.motionnet_addon.robot import operators as ops_robot
 from motionnet.motionnet_addon.robot.panels import joint_map_of
-from motionnet.motionnet_addon.robot.session import PoseReader, RobotSession
+from motionnet.motionnet_addon.robot.session import PoseReader, PoseStreamer
+from motionnet.physics.frames import rest_frames
 from motionnet.physics.rotation import quat_to_matrix, rotation_about
 from motionnet.robot.joint_map import AXES
 from motionnet.robot.messages import FLAG_ESTOP
+from motionnet.robot.session import joint_map_from_character
 
 FRAMES = 30
 # (joint, amplitude in ticks): a hinge of each sense, a universal joint, a ball joint
@@ -116,6 +119,8 @@ def test_default_joint_map_from_the_humanoid(humanoid):
     assert {(j.min_ticks, j.max_ticks) for j in thigh} == {(round(2048 - 2 * tpr),
                                                             round(2048 + 2 * tpr))}
     assert joints[0].ticks_per_radian == pytest.approx(tpr, rel=1e-6)
+    # the pure package's map exactly, through the object's properties
+    assert joint_map.to_dict() == joint_map_from_character(character_of(humanoid))[0].to_dict()
 
 
 def test_joint_map_survives_json_and_the_blend(humanoid, tmp_path):
@@ -342,21 +347,15 @@ def test_estop_stops_the_stream_and_holds_the_robot(humanoid, empty_file):
     assert len(_received(session)) == 11
 
 
-def test_postures_the_robot_will_not_run_are_shown_to_the_animator(humanoid, empty_file):
-    """An emergency stop clears the robot's queue: the session takes the client's report of
-    those postures, and the panel's status line says how many and why (issue 17)."""
-    joint_map = joint_map_of(humanoid)
-    session = RobotSession.start(joint_map, emulate=True, step_size=60)
-    try:
-        for k in range(12):  # a second each: the robot's queue fills
-            session.send(np.full(len(joint_map), 0.02 * k))
-        session.estop()
-        session.poll()
-        cleared = [report.seq for report in session.not_executed]
-        assert len(cleared) >= 8 and cleared == sorted(cleared) and cleared[-1] == 11
-        assert f"{len(cleared)} not executed (posture {cleared[0]}: " in session.status_text()
-    finally:
-        session.close()
+def test_loading_a_file_ends_the_stream_and_keeps_the_connection(humanoid, empty_file):
+    session = _connect()
+    reader = PoseReader(humanoid, joint_map_of(humanoid), character_of(humanoid))
+    streamer = PoseStreamer(session, reader, empty_file, "LIVE")
+    assert streamer.total == 0 and streamer.step()
+    ops_robot.ACTIVE["streamer"] = streamer
+    bpy.ops.wm.read_homefile(use_empty=True)
+    assert ops_robot.ACTIVE["streamer"] is None and streamer.stopped == "a file was loaded"
+    assert ops_robot.ACTIVE["session"] is session and session.connected
 
 
 def test_connect_failures_and_the_loopback_check(humanoid, empty_file):

@@ -63,7 +63,9 @@ from ..character.scene_setup import follow_character
 from ..errors import MotionNetError, blender_error_text
 from ..io.operators import export_tree, import_controller
 from ..nodes.fcurves import scene_fps
-from ..search.operators import archive_plot, default_folder, parse_objective, played_graph
+from ..search.play import parse_objective, played_graph
+from ..search.plot import archive_plot
+from ..search.props import default_folder
 
 if TYPE_CHECKING:
     from ..simulation.runner import SimulationRunner

@@ -14,8 +14,9 @@ import bpy
 
 from .. import loader
 from ..simulation.operators import ACTIVE
-from .operators import HAND_IMAGE, PLOT_IMAGE
+from .operators import PLOT_IMAGE
 from .session import STATE, model_path
+from .view import HAND_IMAGE
 
 
 def _draw_image(layout: bpy.types.UILayout, name: str, scale: float) -> None:

@@ -10,10 +10,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import bpy
 import numpy as np
 from mathutils import Vector
+
+from .session import STATE, capture_volume, handnet, preprocess_config
+
+if TYPE_CHECKING:
+    from ...handnet.camera import DepthFrame
 
 COLLECTION = "MotionNet Kinect"
 CAMERA_OBJECT = "MotionNet Depth Camera"
@@ -177,3 +183,60 @@ def show_pixels(name: str, grey: np.ndarray) -> bpy.types.Image:
     image.update()
     image.preview_ensure().reload()  # the panel draws the preview
     return image
+
+
+# -- the frame on display -------------------------------------------------------------------
+HAND_IMAGE = "MotionNet Hand Image"
+
+
+def segment_frame(scene: bpy.types.Scene, image: np.ndarray | None = None) -> int:
+    """Segment the frame on display in the capture volume: mark the hand on the mesh, show
+    the network's N x N image (`image` when Live has made it already); returns the number of
+    hand points (0: none)."""
+    settings = scene.motionnet_handnet
+    frame = STATE.frame
+    if frame is None:
+        settings.hand_points = 0
+        return 0
+    preprocess = handnet("preprocess")
+    errors = handnet("errors")
+    obj = depth_object(scene)
+    volume, config = capture_volume(settings), preprocess_config(settings)
+    try:
+        if image is None:
+            hand = preprocess.preprocess(frame, volume, config)
+            segmentation, image = hand.segmentation, hand.image
+        else:
+            segmentation = preprocess.segment(frame, volume, config)
+    except (errors.SegmentationError, ValueError) as error:
+        settings.hand_points = 0
+        settings.segmentation = str(error)
+        if STATE.vertex_pixels is not None and len(obj.data.vertices) == len(
+                STATE.vertex_pixels):
+            set_hand_vertices(obj, np.zeros(len(STATE.vertex_pixels), bool))
+        return 0
+    pixels = STATE.vertex_pixels
+    if pixels is not None and len(obj.data.vertices) == len(pixels):
+        set_hand_vertices(obj, segmentation.mask[pixels[:, 1], pixels[:, 0]])
+    settings.hand_points = len(segmentation.points)
+    extent = segmentation.extent()
+    settings.segmentation = (f"{settings.hand_points} hand points, {extent[0] * 100:.0f} x "
+                             f"{extent[1] * 100:.0f} cm")
+    show_pixels(HAND_IMAGE, image)
+    return settings.hand_points
+
+
+def show_frame(scene: bpy.types.Scene, frame: DepthFrame) -> tuple[int, int]:
+    """Show a frame as the depth mesh (every `mesh_step`-th pixel); returns its counts."""
+    settings = scene.motionnet_handnet
+    vertices, triangles = handnet("mesh").depth_mesh(frame, settings.mesh_step)
+    obj = depth_object(scene)
+    set_depth_mesh(obj, vertices, triangles)
+    intr = frame.intrinsics
+    pixels = np.rint(intr.project(vertices)).astype(np.intp) if len(vertices) else \
+        np.zeros((0, 2), np.intp)
+    pixels[:, 0] = np.clip(pixels[:, 0], 0, intr.width - 1)
+    pixels[:, 1] = np.clip(pixels[:, 1], 0, intr.height - 1)
+    STATE.frame, STATE.vertex_pixels = frame, pixels
+    place_cube(cube_object(scene), settings.volume_center, settings.volume_size)
+    return len(vertices), len(triangles)

@@ -4,4 +4,4 @@ the Search panel."""
 
 # its modules that register classes, in order (properties, operators, panels); unregistered in
 # reverse. Named, not imported: importing one module of a feature loads no other.
-MODULES = ("operators", "panels")
+MODULES = ("props", "operators", "panels")

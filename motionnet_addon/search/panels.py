@@ -1,6 +1,6 @@
 """The "Search" panel of the MotionNet sidebar tab: spec, archive, workers, progress, plot, Play.
 
-It only draws `scene.motionnet_search` (ops_search.py) and the operators there; nothing is
+It only draws `scene.motionnet_search` (props.py) and the operators (operators.py); nothing is
 computed while drawing.
 """
 
@@ -14,7 +14,8 @@ import math
 import bpy
 
 from ..ui.sidebar import SidebarPanel
-from .operators import ACTIVE, default_folder
+from .operators import ACTIVE
+from .props import default_folder
 
 
 def _number(value: float) -> str:

@@ -23,7 +23,8 @@ import pytest
 from motionnet.motionnet_addon.character.operators import add_humanoid
 from motionnet.motionnet_addon.io.operators import import_controller
 from motionnet.motionnet_addon.nodes.convert import tree_to_graph
-from motionnet.motionnet_addon.search.operators import PLOT_IMAGE, SearchJob
+from motionnet.motionnet_addon.search.operators import SearchJob
+from motionnet.motionnet_addon.search.plot import PLOT_IMAGE
 from motionnet.motionnet_addon.ui import exact
 from motionnet.node_tree.json_format import load
 from motionnet.node_tree.parameters import read_parameter

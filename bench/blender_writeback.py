@@ -14,8 +14,11 @@ from the zip alone into a fresh user folder (tools/extension_sandbox.py), each i
   include waiting for the background warm-up process to compile the kernel (`cold_warmup` says
   what it did);
 - `enable_s`: enabling the installed extension in a new process (imports, classes, starting the
-  warm-up; at most ENABLE_LIMIT, 0.5 s), and `enable_modules_outside_package`: how many modules
-  of the extension's folder are in sys.modules under a name outside its package (must be 0);
+  warm-up; at most ENABLE_LIMIT, 0.5 s), as at every start of Blender after the first (Python's
+  bytecode of the add-on cached, as Blender writes it); `enable_from_source_s`: the same with
+  no bytecode, as at the first start after installing (every module compiled); and
+  `enable_modules_outside_package`: how many modules of the extension's folder are in
+  sys.modules under a name outside its package (must be 0);
   then `first_simulate_s`: Simulate to its first tick after the warm-up is done (`warm_warmup`
   says it found the kernel in the cache); at most 1.
 """
@@ -23,6 +26,7 @@ from the zip alone into a fresh user folder (tools/extension_sandbox.py), each i
 from __future__ import annotations
 
 import json
+import shutil
 import statistics
 import subprocess
 import sys
@@ -163,20 +167,28 @@ def first_simulate() -> dict[str, float | str]:
         site = blender_like_site(folder / "site", wheels)
         env = user_environment(folder / "blender_user")
         runs = []
-        for argument in (str(zip_path), ""):
+        # installed (and enabled, compiling the bytecode), enabled again as at each later start
+        # of Blender, then enabled from source as at the first start after an install (no
+        # bytecode, none written)
+        for argument, environment in ((str(zip_path), env), ("", env),
+                                      ("", env | {"PYTHONDONTWRITEBYTECODE": "1"})):
+            if environment is not env:
+                for cache in (folder / "blender_user").rglob("__pycache__"):
+                    if "motionnet" in cache.parts:
+                        shutil.rmtree(cache)
             done = subprocess.run([sys.executable, "-S", "-c", FIRST_SIMULATE, str(site),
-                                   argument], cwd=folder, env=env, capture_output=True,
+                                   argument], cwd=folder, env=environment, capture_output=True,
                                   text=True, timeout=600)
             found = [text for text in done.stdout.splitlines() if text.startswith("RESULT ")]
             if done.returncode != 0 or not found:
                 raise RuntimeError(f"the installed extension failed:\n{done.stderr[-3000:]}")
             runs.append(json.loads(found[-1][len("RESULT "):]))
-    cold, warm = runs
+    cold, warm, from_source = runs
     for run in runs:
         if run["status"] != ["FINISHED"]:
             raise RuntimeError(f"Simulate did not finish: {run}")
     return {"first_simulate_cold_s": cold["first_simulate_s"], "cold_warmup": cold["warmup"],
-            "enable_s": warm["enable_s"],
+            "enable_s": warm["enable_s"], "enable_from_source_s": from_source["enable_s"],
             "enable_modules_outside_package": len(warm["outside"]),
             "first_simulate_s": warm["first_simulate_s"],
             "warm_warmup": warm["warmup"]}

@@ -38,9 +38,11 @@ def blender_like_site(folder: Path, bundled: list[Path]) -> Path:
 def user_environment(resources: Path) -> dict[str, str]:
     """This process's environment for a Blender whose user folder is `resources`: no NUMBA_*
     settings (cache folder, disabled JIT), no MotionNet kernel folder, no PYTHONPATH, no user
-    site, so numba caches where the add-on says, as in a user's Blender."""
+    site, so numba caches where the add-on says, as in a user's Blender; and Python writes the
+    add-on's bytecode as Blender does (no PYTHONDONTWRITEBYTECODE, which some machines set)."""
     env = {key: value for key, value in os.environ.items()
            if not key.startswith(("NUMBA_", "MOTIONNET_"))}
     env.update(BLENDER_USER_RESOURCES=str(resources), PYTHONNOUSERSITE="1")
     env.pop("PYTHONPATH", None)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     return env

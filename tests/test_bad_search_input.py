@@ -92,6 +92,23 @@ def test_a_controller_or_network_file_that_is_not_utf8_is_a_format_error(tmp_pat
     assert "bad.json is not UTF-8 text (byte offset 13)" in str(error.value)
 
 
+@pytest.mark.parametrize(("field", "name"), [("controller", "a\udfffb.json"),
+                                           ("controller", "a\x00b.json"),
+                                           ("networks", "a\udfffb.json")])
+def test_a_file_name_no_file_system_takes_is_a_format_error(tmp_path, field, name) -> None:
+    """A lone surrogate (a JSON escape such as \\udfff) or a NUL in a file name: the spec's
+    path, not a UnicodeEncodeError from the file system (bench/fuzz.py --seed 6)."""
+    data = demo_spec()
+    if field == "controller":
+        data["controller"], where = name, "$.controller"
+    else:
+        data["networks"], where = [name], "$.networks[0]"
+    with pytest.raises(FormatError) as error:
+        spec_from_dict(data, tmp_path)
+    assert error.value.path == where
+    assert "not a usable file name" in str(error.value)
+
+
 @pytest.mark.parametrize(("change", "path", "message"), [
     (lambda d: d["objective"].update(tolerance=10**400), "$.objective.tolerance",
      "expected a finite number"),

@@ -120,11 +120,15 @@ def _utf8(raw: bytes, path: str, file: Path) -> str:
 
 def _read_text(relative: str, base: Path, path: str) -> tuple[str, Graph]:
     """A controller or network file's text and graph; its own errors keep their paths."""
-    file = (base / relative).resolve()
     try:
-        text = _utf8(file.read_bytes(), path, file)
+        file = (base / relative).resolve()
+        raw = file.read_bytes()
     except OSError as error:
-        raise FormatError(path, f"cannot read {file}: {error.strerror or error}") from None
+        raise FormatError(path, f"cannot read {base / relative}: {error.strerror or error}") \
+            from None
+    except (UnicodeEncodeError, ValueError) as error:  # a lone surrogate, a NUL in the name
+        raise FormatError(path, f"not a usable file name {excerpt(relative)}: {error}") from None
+    text = _utf8(raw, path, file)
     try:
         graph = load_graph_text(text)
     except FormatError as error:

@@ -1113,8 +1113,10 @@ class NpzKind(Kind):
             return (value * 1000).astype(np.uint16)
         if op == "scalar":
             return np.array(3.0)
-        if op == "negative":
-            return -np.abs(value) - 5
+        if op == "negative":  # of numbers: a bool or text array (an earlier op) has no sign
+            if value.dtype.kind not in "biufc":
+                return value
+            return -np.abs(value.astype(np.float64) if value.dtype.kind == "b" else value) - 5
         return value[:-1]
 
     def mutate(self, case) -> tuple[bytes | None, str]:

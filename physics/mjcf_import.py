@@ -174,6 +174,9 @@ _FINITE_FIELDS = {
     "dof": ("damping", "armature"),
     "actuator": ("gear", "forcerange"),
 }
+# ... and joint numbers MuJoCo compiles when negative (an inertia or a damping below zero, which
+# the gains derived from them cannot use)
+_NON_NEGATIVE_DOF_FIELDS = ("damping", "armature")
 _ELEMENT = {"body": "body", "jnt": "joint", "geom": "geom", "dof": "joint", "actuator": "actuator"}
 _OBJECT = {"body": mujoco.mjtObj.mjOBJ_BODY, "jnt": mujoco.mjtObj.mjOBJ_JOINT,
            "geom": mujoco.mjtObj.mjOBJ_GEOM, "dof": mujoco.mjtObj.mjOBJ_JOINT,
@@ -181,7 +184,8 @@ _OBJECT = {"body": mujoco.mjtObj.mjOBJ_BODY, "jnt": mujoco.mjtObj.mjOBJ_JOINT,
 
 
 def _check_finite(model: mujoco.MjModel, label: str) -> None:
-    """Refuse NaN or infinity that MuJoCo compiled silently, naming the element and attribute."""
+    """Refuse NaN or infinity that MuJoCo compiled silently, and a negative joint damping or
+    armature, naming the element and attribute."""
     for prefix, attributes in _FINITE_FIELDS.items():
         for attribute in attributes:
             values = np.asarray(getattr(model, f"{prefix}_{attribute}"), dtype=float)
@@ -196,6 +200,15 @@ def _check_finite(model: mujoco.MjModel, label: str) -> None:
             name = mujoco.mj_id2name(model, _OBJECT[prefix], owner) or f"#{owner}"
             raise ModelError(f"{label}: {_ELEMENT[prefix]} '{name}' has a non-finite "
                              f"{attribute} {_fmt(values[index])}")
+    for attribute in _NON_NEGATIVE_DOF_FIELDS:
+        values = np.asarray(getattr(model, f"dof_{attribute}"), dtype=float)
+        negative = np.flatnonzero(values < 0.0)
+        if negative.size:
+            index = int(negative[0])
+            owner = int(model.dof_jntid[index])
+            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, owner) or f"#{owner}"
+            raise ModelError(f"{label}: joint '{name}' has a negative {attribute} "
+                             f"{values[index]:g}")
 
 
 def _load(path_or_xml: str | os.PathLike[str]) -> tuple[mujoco.MjModel, str]:

@@ -568,6 +568,12 @@ def test_default_kp_rule() -> None:
     ('<body name="right_upper_arm" pos="0 -.17 .06">',
      '<body name="right_upper_arm" pos="0 inf 0">',
      "body 'right_upper_arm' has a non-finite pos (0, inf, 0)"),
+    # a negative armature made the joint-space inertia negative, and the default damping's
+    # square root a bare ValueError (fuzz seed 7)
+    ('name="right_shoulder2" axis="0 -1 1"', 'name="right_shoulder2" axis="0 -1 1" armature="-1"',
+     "joint 'right_shoulder2' has a negative armature -1"),
+    ('name="right_shoulder2" axis="0 -1 1"', 'name="right_shoulder2" axis="0 -1 1" damping="-2"',
+     "joint 'right_shoulder2' has a negative damping -2"),
 ])
 def test_non_finite_numbers_that_mujoco_compiles_are_refused_by_element(
         tmp_path: Path, find: str, replace: str, expected: str) -> None:

@@ -265,10 +265,13 @@ def stage(folder: Path, manifest: str, wheels: list[Path]) -> Path:
         shutil.rmtree(folder)
     ignore = shutil.ignore_patterns(*STAGE_SKIP, "*.pyc")
     for entry in ROOT.iterdir():
-        if entry.name in STAGE_SKIP or entry.name == MANIFEST.name:
+        # hidden entries (.git, every .venv*, caches) never reach the zip (the manifest leaves
+        # out ".*"), and a venv holds the checkout's own link (tools/dev_link.py): a copy that
+        # followed it would copy the checkout into itself without end
+        if entry.name in STAGE_SKIP or entry.name.startswith(".") or entry.name == MANIFEST.name:
             continue
         if entry.is_dir():
-            shutil.copytree(entry, folder / entry.name, ignore=ignore)
+            shutil.copytree(entry, folder / entry.name, ignore=ignore, symlinks=True)
         else:
             folder.mkdir(parents=True, exist_ok=True)
             shutil.copy2(entry, folder / entry.name)

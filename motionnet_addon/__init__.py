@@ -51,7 +51,8 @@ def register() -> None:
         if hook is not None:
             hook()
     warmup.start()  # the compiled physics step, in a background process
-    _unregister_at_exit_on_bpy_4(bpy)
+    _exit_hook["registered"] = True
+    release_bpy_at_exit(bpy)
 
 
 def unregister() -> None:
@@ -69,7 +70,7 @@ def unregister() -> None:
 _exit_hook = {"registered": False, "installed": False}
 
 
-def _unregister_at_exit_on_bpy_4(bpy: ModuleType) -> None:
+def release_bpy_at_exit(bpy: ModuleType) -> None:
     """Work around an exit hang of Blender 4.5 as a Python module (pip's bpy 4.5.x; not 5.0,
     not the Blender application): bpy stops its audio thread only when the bpy module object is
     freed, and if anything still reaches it at interpreter exit (a registered class, a pending
@@ -77,8 +78,7 @@ def _unregister_at_exit_on_bpy_4(bpy: ModuleType) -> None:
     waits for that thread forever in a C++ static destructor (Blender #146640). So there, at
     exit, do what Blender's own exit would and then some: drop the pending timers, disable or
     unregister the add-on, remove the MotionNet trees (the file is being discarded) and take
-    `bpy` out of this package's module globals."""
-    _exit_hook["registered"] = True
+    `bpy` out of this package's module globals. Installed when this package is imported."""
     if bpy.app.version >= (5, 0, 0) or bpy.app.binary_path or _exit_hook["installed"]:
         return
 
@@ -104,3 +104,8 @@ def _unregister_at_exit_on_bpy_4(bpy: ModuleType) -> None:
 
     atexit.register(release_at_exit)
     _exit_hook["installed"] = True
+
+
+# on Blender 4.5 as a module, from the first import: a process that loads the add-on and exits
+# without registering it (a command line's usage error, a script) must not hang either
+release_bpy_at_exit(bpy)
